@@ -29,8 +29,7 @@ import math
 import numpy as np
 
 from ._jit import kernel
-from .cost import segment_solid_terms
-from .geometry import segment_ground_length
+from .cost import segment_collision
 
 # Descent states returned by ``apf_descend``.
 APF_RUNNING = 0
@@ -278,16 +277,9 @@ def apf_descend(traj, best_dist, k0, history, it0, n_iters, steps_per_iter, max_
 @kernel
 def _leg_is_clean(p0, p1, world):
     """No solid entered and (3-D) no ground-band violation on the leg, by the cost kernel."""
-    inside, count = segment_solid_terms(p0, p1, world)
-    if count > 0:
-        return False
-    if world.terrain_on > 0.0:
-        lo = world.agl_lo_m + world.terrain_pad_m
-        hi = world.agl_hi_m - world.terrain_pad_m
-        # The cost kernel's own ground test, so a leg kept here is clean when the path is scored.
-        if segment_ground_length(p0, p1, world.peaks, lo, hi, world.terrain_pad_m, world.terrain_max_step_m) > 0.0:
-            return False
-    return True
+    # The cost kernel's own tests, so a leg kept here is clean when the path is scored.
+    _, count, ground = segment_collision(p0, p1, world, True)
+    return count == 0 and ground <= 0.0
 
 
 @kernel

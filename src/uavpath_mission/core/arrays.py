@@ -29,6 +29,13 @@ class WorldArrays(NamedTuple):
     terrain_step_m: float  # a sampling step that is safe anywhere in the bounds (global slope bound)
     terrain_pad_m: float  # extra clearance that makes the sampled test conservative
     terrain_max_step_m: float = 1.0  # coarsest step of the adaptive ground test
+    # Broad phase (core.broadphase): off while grid_n is all zeros.
+    grid_lo: np.ndarray = np.zeros(3)  # (3,) corner of cell (0, 0, 0)
+    grid_cell_m: np.ndarray = np.ones(3)  # (3,) cell size per axis
+    grid_n: np.ndarray = np.zeros(3, dtype=np.int64)  # (3,) cells per axis
+    grid_start: np.ndarray = np.zeros(1, dtype=np.int64)  # (C + 1,) CSR offsets into grid_solids
+    grid_solids: np.ndarray = np.zeros(0, dtype=np.int64)  # solid ids: spheres, cylinders, boxes
+    grid_ground: np.ndarray = np.zeros(0, dtype=np.int8)  # (C,) 1 where the ground test is needed
 
 
 class CostParams(NamedTuple):

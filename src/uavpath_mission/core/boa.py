@@ -28,9 +28,8 @@ import numpy as np
 
 from ._jit import kernel
 from .arrays import N_TERMS
-from .cost import _is_ground_leg, batch_terms, path_terms_into, segment_solid_terms
+from .cost import _is_ground_leg, batch_terms, path_terms_into, segment_collision
 from .encoding import decode_masked_into, encode_point
-from .geometry import segment_ground_length
 
 
 class BoaSettings(NamedTuple):
@@ -67,14 +66,9 @@ def _worst_segment(path, world):
     """Index of the segment with the most collision (solids and ground), or -1 when clean."""
     worst = -1
     worst_len = 0.0
-    lo = world.agl_lo_m + world.terrain_pad_m
-    hi = world.agl_hi_m - world.terrain_pad_m
     for j in range(path.shape[0] - 1):
-        inside, count = segment_solid_terms(path[j], path[j + 1], world)
-        bad = inside + count
-        if world.terrain_on > 0.0 and not _is_ground_leg(path, j):
-            bad += segment_ground_length(path[j], path[j + 1], world.peaks, lo, hi, world.terrain_pad_m,
-                                         world.terrain_max_step_m)
+        inside, count, ground = segment_collision(path[j], path[j + 1], world, not _is_ground_leg(path, j))
+        bad = inside + count + ground
         if bad > worst_len:
             worst_len = bad
             worst = j

@@ -13,6 +13,7 @@ from numba import prange
 
 from ._jit import kernel
 from .arrays import N_TERMS
+from .broadphase import segment_candidates
 from .geometry import (
     box_interval,
     cylinder_interval,
@@ -41,32 +42,58 @@ def _is_ground_leg(path, j):
 
 
 @kernel
-def segment_solid_terms(p0, p1, world):
-    """(length inside inflated solids, number of solids entered) for one segment."""
+def _solid_chord(p0, p1, world, s):
+    """Parameter interval of the segment inside solid id ``s`` (spheres, cylinders, boxes)."""
+    ns = world.spheres.shape[0]
+    nc = world.cylinders.shape[0]
+    if s < ns:
+        q = world.spheres[s]
+        return sphere_interval(p0, p1, q[0], q[1], q[2], q[3])
+    if s < ns + nc:
+        c = world.cylinders[s - ns]
+        return cylinder_interval(p0, p1, c[0], c[1], c[2], c[3], c[4])
+    b = world.boxes[s - ns - nc]
+    return box_interval(p0, p1, b[0], b[1], b[2], b[3], b[4], b[5])
+
+
+@kernel
+def segment_collision(p0, p1, world, check_ground):
+    """(length inside inflated solids, solids entered, length out of the ground band) of a segment.
+
+    With a broad-phase grid only the solids listed in the visited cells are tested, in id
+    order, and the ground only when a visited cell is flagged: the same sums as testing all.
+    """
     dx = p1[0] - p0[0]
     dy = p1[1] - p0[1]
     dz = p1[2] - p0[2]
     seg_len = math.sqrt(dx * dx + dy * dy + dz * dz)
+    n_solids = world.spheres.shape[0] + world.cylinders.shape[0] + world.boxes.shape[0]
+    ids = np.empty(0, dtype=np.int64)
+    n = -1
+    flagged = True
+    if world.grid_n[0] > 0:
+        ids, n, flagged = segment_candidates(p0, p1, world.grid_lo, world.grid_cell_m, world.grid_n,
+                                             world.grid_start, world.grid_solids, world.grid_ground)
     inside = 0.0
     count = 0
-    s = world.spheres
-    for i in range(s.shape[0]):
-        t_in, t_out = sphere_interval(p0, p1, s[i, 0], s[i, 1], s[i, 2], s[i, 3])
+    for m in range(n_solids if n < 0 else n):
+        t_in, t_out = _solid_chord(p0, p1, world, m if n < 0 else ids[m])
         if t_out > t_in:
             inside += (t_out - t_in) * seg_len
             count += 1
-    c = world.cylinders
-    for i in range(c.shape[0]):
-        t_in, t_out = cylinder_interval(p0, p1, c[i, 0], c[i, 1], c[i, 2], c[i, 3], c[i, 4])
-        if t_out > t_in:
-            inside += (t_out - t_in) * seg_len
-            count += 1
-    b = world.boxes
-    for i in range(b.shape[0]):
-        t_in, t_out = box_interval(p0, p1, b[i, 0], b[i, 1], b[i, 2], b[i, 3], b[i, 4], b[i, 5])
-        if t_out > t_in:
-            inside += (t_out - t_in) * seg_len
-            count += 1
+    ground = 0.0
+    if check_ground and world.terrain_on > 0.0 and flagged:
+        lo = world.agl_lo_m + world.terrain_pad_m
+        hi = world.agl_hi_m - world.terrain_pad_m
+        ground = segment_ground_length(p0, p1, world.peaks, lo, hi, world.terrain_pad_m,
+                                       world.terrain_max_step_m)
+    return inside, count, ground
+
+
+@kernel
+def segment_solid_terms(p0, p1, world):
+    """(length inside inflated solids, number of solids entered) for one segment."""
+    inside, count, _ = segment_collision(p0, p1, world, False)
     return inside, count
 
 
@@ -77,8 +104,6 @@ def path_terms_into(path, world, op_range_m, out):
     solid_len = 0.0
     solid_count = 0.0
     terrain_len = 0.0
-    lo = world.agl_lo_m + world.terrain_pad_m
-    hi = world.agl_hi_m - world.terrain_pad_m
     for j in range(path.shape[0] - 1):
         p0 = path[j]
         p1 = path[j + 1]
@@ -86,12 +111,10 @@ def path_terms_into(path, world, op_range_m, out):
         dy = p1[1] - p0[1]
         dz = p1[2] - p0[2]
         length += math.sqrt(dx * dx + dy * dy + dz * dz)
-        inside, count = segment_solid_terms(p0, p1, world)
+        inside, count, ground = segment_collision(p0, p1, world, not _is_ground_leg(path, j))
         solid_len += inside
         solid_count += count
-        if world.terrain_on > 0.0 and not _is_ground_leg(path, j):
-            terrain_len += segment_ground_length(p0, p1, world.peaks, lo, hi, world.terrain_pad_m,
-                                                 world.terrain_max_step_m)
+        terrain_len += ground
     out[0] = length
     out[1] = solid_len
     out[2] = solid_count

@@ -14,6 +14,7 @@ import numpy as np
 from ..core.arrays import N_TERMS, CostParams, WorldArrays
 from ..core.cost import batch_terms, fitness
 from ..errors import InputError
+from ..world.broadphase import broad_phase_pays, with_broad_phase
 from ..world.decomposition import FREE, Decomposition, decompose
 from ..world.world import KERNEL_TERRAIN_PAD_M, World
 
@@ -131,14 +132,18 @@ class PlanningProblem:
 
 
 def make_problem(world: World, start, goal, *, margin_m: float, min_agl_m: float, max_agl_m: float,
-                 op_range_m: float, w1: float, w2: float) -> PlanningProblem:
+                 op_range_m: float, w1: float, w2: float, broad_phase: bool | None = None) -> PlanningProblem:
     """Compile ``world`` and fix the path's ends, adding vertical take-off/landing legs.
 
     An end point closer to the ground than the kernel's clearance band gets a vertical leg to
     ``band + 2 pad`` above ground: the vehicle climbs straight up from its pad before it turns.
     Raises ``InputError`` (naming ``start`` or ``goal``) when that climb leaves the bounds.
+    ``broad_phase`` None builds the kernel's grid where it pays (``broad_phase_pays``); True or
+    False forces it. The costs are the same either way, to the last bit.
     """
     arrays = world.compile(margin_m, min_agl_m, max_agl_m)
+    if broad_phase or (broad_phase is None and broad_phase_pays(arrays)):
+        arrays = with_broad_phase(arrays, world.dimensions)
     start = np.asarray(start, float)
     goal = np.asarray(goal, float)
     ends = []

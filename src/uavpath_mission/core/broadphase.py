@@ -1,0 +1,237 @@
+"""Broad phase of the cost kernel: a uniform grid of boxes, each listing the solids near it.
+
+The grid is the square decomposition's lattice (``world.broadphase`` chooses the level). Each
+cell lists every grown solid that comes within ``GRID_SLACK_M`` of it and carries a ground flag
+that is 0 only when every point of the cell (grown by the slack) sits inside the kernel's padded
+height band. A segment visits its cells with a 3-D DDA (Amanatides & Woo); the solids it can
+touch are the union of the visited lists, and when no visited cell is flagged its ground length
+is exactly 0. Cells are numbered ``i + nx * (j + ny * k)``; a solid id counts spheres first, then
+cylinders, then boxes, so sorting the candidates reproduces the exhaustive loop's order and the
+broad phase changes no cost, not even in the last bit.
+
+Why the slack: two DDA crossings closer in ``t`` than the rounding error may be taken in the
+wrong order, so the walk can visit a neighbour instead of a cell the segment only grazes for a
+few ulps. Every point of the grazed cell is then within the slack of the visited one, whose
+list and flag cover it.
+"""
+
+import math
+
+import numpy as np
+
+from ._jit import kernel
+
+GRID_SLACK_M = 1.0e-6
+
+
+@kernel
+def _axis_range(lo, hi, origin, size, n):
+    """Cell indices [a, b] along one axis whose closed interval meets [lo, hi] (slack included)."""
+    if n == 1:
+        return 0, 0
+    a = int(math.floor((lo - GRID_SLACK_M - origin) / size))
+    b = int(math.floor((hi + GRID_SLACK_M - origin) / size))
+    return max(a, 0), min(b, n - 1)
+
+
+@kernel
+def _cell_box(grid_lo, cell_m, n, i, axis):
+    """Closed extent of cell ``i`` along ``axis``, grown by the slack (unbounded if n == 1)."""
+    if n == 1:
+        return -math.inf, math.inf
+    lo = grid_lo[axis] + i * cell_m[axis]
+    return lo - GRID_SLACK_M, lo + cell_m[axis] + GRID_SLACK_M
+
+
+@kernel
+def _solid_extent(spheres, cylinders, boxes, s):
+    """Axis-aligned bounds (x0, y0, z0, x1, y1, z1) of solid id ``s``."""
+    ns = spheres.shape[0]
+    nc = cylinders.shape[0]
+    if s < ns:
+        x, y, z, r = spheres[s, 0], spheres[s, 1], spheres[s, 2], spheres[s, 3]
+        return x - r, y - r, z - r, x + r, y + r, z + r
+    if s < ns + nc:
+        c = cylinders[s - ns]
+        return c[0] - c[2], c[1] - c[2], c[3], c[0] + c[2], c[1] + c[2], c[4]
+    b = boxes[s - ns - nc]
+    return b[0], b[1], b[2], b[3], b[4], b[5]
+
+
+@kernel
+def _gap(v, lo, hi):
+    return max(0.0, lo - v, v - hi)
+
+
+@kernel
+def _solid_meets_cell(spheres, cylinders, boxes, s, x0, x1, y0, y1, z0, z1):
+    """Whether solid ``s`` comes within the slack of the (already grown) cell box."""
+    ns = spheres.shape[0]
+    nc = cylinders.shape[0]
+    if s < ns:
+        dx = _gap(spheres[s, 0], x0, x1)
+        dy = _gap(spheres[s, 1], y0, y1)
+        dz = _gap(spheres[s, 2], z0, z1)
+        return dx * dx + dy * dy + dz * dz < spheres[s, 3] ** 2
+    if s < ns + nc:
+        c = cylinders[s - ns]
+        dx = _gap(c[0], x0, x1)
+        dy = _gap(c[1], y0, y1)
+        return dx * dx + dy * dy < c[2] ** 2 and c[3] <= z1 and c[4] >= z0
+    return True  # a box meets every cell of its index range
+
+
+@kernel
+def _cell_pairs(spheres, cylinders, boxes, grid_lo, cell_m, n, counts, fill, out):
+    """Count (``fill`` False) or write (``fill`` True) the (cell, solid) pairs, solid by solid."""
+    n_solids = spheres.shape[0] + cylinders.shape[0] + boxes.shape[0]
+    for s in range(n_solids):
+        ex0, ey0, ez0, ex1, ey1, ez1 = _solid_extent(spheres, cylinders, boxes, s)
+        ia, ib = _axis_range(ex0, ex1, grid_lo[0], cell_m[0], n[0])
+        ja, jb = _axis_range(ey0, ey1, grid_lo[1], cell_m[1], n[1])
+        ka, kb = _axis_range(ez0, ez1, grid_lo[2], cell_m[2], n[2])
+        for k in range(ka, kb + 1):
+            z0, z1 = _cell_box(grid_lo, cell_m, n[2], k, 2)
+            for j in range(ja, jb + 1):
+                y0, y1 = _cell_box(grid_lo, cell_m, n[1], j, 1)
+                for i in range(ia, ib + 1):
+                    x0, x1 = _cell_box(grid_lo, cell_m, n[0], i, 0)
+                    if not _solid_meets_cell(spheres, cylinders, boxes, s, x0, x1, y0, y1, z0, z1):
+                        continue
+                    cell = i + n[0] * (j + n[1] * k)
+                    if fill:
+                        out[counts[cell]] = s
+                    counts[cell] += 1
+
+
+@kernel
+def build_cell_lists(spheres, cylinders, boxes, grid_lo, cell_m, n):
+    """CSR ``(start, solids)``: cell ``c`` lists ``solids[start[c]:start[c + 1]]``, ascending."""
+    n_cells = n[0] * n[1] * n[2]
+    counts = np.zeros(n_cells, dtype=np.int64)
+    dummy = np.empty(0, dtype=np.int64)
+    _cell_pairs(spheres, cylinders, boxes, grid_lo, cell_m, n, counts, False, dummy)
+    start = np.zeros(n_cells + 1, dtype=np.int64)
+    for c in range(n_cells):
+        start[c + 1] = start[c] + counts[c]
+    solids = np.empty(start[n_cells], dtype=np.int64)
+    cursor = start[:n_cells].copy()
+    # Solids are visited in id order, so every cell's list comes out sorted.
+    _cell_pairs(spheres, cylinders, boxes, grid_lo, cell_m, n, cursor, True, solids)
+    return start, solids
+
+
+@kernel
+def ground_flags(column_ground, grid_lo, cell_m, n, band_lo, band_hi):
+    """(n_cells,) int8: 1 where the padded band may be left, from each column's ground (min, max).
+
+    ``column_ground[i + nx * j]`` bounds the ground over column (i, j) grown by the slack; a cell
+    is clear (0) when its lowest point is at least ``band_lo`` above the highest ground and its
+    highest point at most ``band_hi`` above the lowest ground.
+    """
+    n_cols = n[0] * n[1]
+    flags = np.empty(n_cols * n[2], dtype=np.int8)
+    for k in range(n[2]):
+        z0, z1 = _cell_box(grid_lo, cell_m, n[2], k, 2)
+        for col in range(n_cols):
+            clear = z0 - column_ground[col, 1] >= band_lo and z1 - column_ground[col, 0] <= band_hi
+            flags[col + n_cols * k] = 0 if clear else 1
+    return flags
+
+
+@kernel
+def _index(v, origin, size, n):
+    """Cell index of coordinate ``v`` on one axis, or -1 when it lies outside the grid."""
+    if n == 1:
+        return 0
+    f = (v - origin) / size
+    if not (f >= 0.0 and f <= n):  # also rejects NaN
+        return -1
+    return min(int(f), n - 1)
+
+
+@kernel
+def _append(buf, count, start, solids, cell):
+    """Append cell ``cell``'s list to ``buf`` (grown by doubling); returns (buf, count)."""
+    a = start[cell]
+    b = start[cell + 1]
+    need = count + (b - a)
+    if need > buf.shape[0]:
+        bigger = np.empty(max(need, 2 * buf.shape[0]), dtype=np.int64)
+        bigger[:count] = buf[:count]
+        buf = bigger
+    for m in range(a, b):
+        buf[count] = solids[m]
+        count += 1
+    return buf, count
+
+
+@kernel
+def _sorted_unique(buf, count):
+    """Sort ``buf[:count]`` in place and drop repeats (insertion sort for the usual short lists)."""
+    if count > 32:
+        buf[:count] = np.sort(buf[:count])
+    for i in range(1, count):
+        v = buf[i]
+        j = i - 1
+        while j >= 0 and buf[j] > v:
+            buf[j + 1] = buf[j]
+            j -= 1
+        buf[j + 1] = v
+    m = 0
+    for i in range(count):
+        if m == 0 or buf[i] != buf[m - 1]:
+            buf[m] = buf[i]
+            m += 1
+    return m
+
+
+@kernel
+def _axis_walk(v0, v1, origin, size, n):
+    """(first cell, last cell, t of the first crossing, t between crossings) on one axis."""
+    a = _index(v0, origin, size, n)
+    b = _index(v1, origin, size, n)
+    if a < 0 or b < 0 or a == b:
+        return a, b, math.inf, math.inf
+    boundary = origin + (a + 1 if b > a else a) * size
+    d = v1 - v0
+    return a, b, (boundary - v0) / d, size / abs(d)
+
+
+@kernel
+def segment_candidates(p0, p1, grid_lo, cell_m, n, start, solids, flags):
+    """(solid ids, count, ground flagged) for the cells the segment visits; count -1 off the grid.
+
+    The walk takes exactly ``sum |last - first|`` steps, each to a face neighbour on the axis
+    whose next boundary comes first, so it always ends in the end point's cell. Scalars, not
+    small arrays, keep it free of allocations but the candidate buffer.
+    """
+    i, i1, ti, di = _axis_walk(p0[0], p1[0], grid_lo[0], cell_m[0], n[0])
+    j, j1, tj, dj = _axis_walk(p0[1], p1[1], grid_lo[1], cell_m[1], n[1])
+    k, k1, tk, dk = _axis_walk(p0[2], p1[2], grid_lo[2], cell_m[2], n[2])
+    if i < 0 or i1 < 0 or j < 0 or j1 < 0 or k < 0 or k1 < 0:
+        return np.empty(0, dtype=np.int64), -1, True
+    si = 1 if i1 > i else -1
+    sj = 1 if j1 > j else -1
+    sk = 1 if k1 > k else -1
+    nx = n[0]
+    nxy = n[0] * n[1]
+    buf = np.empty(16, dtype=np.int64)
+    cell = i + nx * j + nxy * k
+    buf, count = _append(buf, 0, start, solids, cell)
+    flagged = flags[cell] != 0
+    for _ in range(abs(i1 - i) + abs(j1 - j) + abs(k1 - k)):
+        # Axes already at their last cell never step again: their t is pushed to infinity.
+        if i != i1 and (j == j1 or ti <= tj) and (k == k1 or ti <= tk):
+            i += si
+            ti = ti + di if i != i1 else math.inf
+        elif j != j1 and (k == k1 or tj <= tk):
+            j += sj
+            tj = tj + dj if j != j1 else math.inf
+        else:
+            k += sk
+            tk = tk + dk if k != k1 else math.inf
+        cell = i + nx * j + nxy * k
+        buf, count = _append(buf, count, start, solids, cell)
+        flagged = flagged or flags[cell] != 0
+    return buf, _sorted_unique(buf, count), flagged

@@ -1,0 +1,231 @@
+"""The broad phase changes no cost: grid on == every solid tested, bit for bit.
+
+The grid only decides which exact tests run, so the strongest check is equality of the cost
+terms with and without it, on random worlds and on segments chosen to be hard for a grid walk:
+along cell faces, through cell corners, ending on boundaries, leaving the grid.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from strategies import HI, LO, SETTINGS, obstacles, paths, peaks
+
+from uavpath_mission.core.arrays import N_TERMS
+from uavpath_mission.core.broadphase import segment_candidates
+from uavpath_mission.core.cost import path_terms_into
+from uavpath_mission.world.broadphase import (
+    broad_phase_level,
+    broad_phase_pays,
+    with_broad_phase,
+)
+from uavpath_mission.world.obstacles import Box, Cylinder, Sphere
+from uavpath_mission.world.terrain import Peak, Terrain
+from uavpath_mission.world.world import World
+
+
+def k_terms(path, arrays, op_range_m):
+    out = np.empty(N_TERMS)
+    path_terms_into(np.ascontiguousarray(path, dtype=np.float64), arrays, float(op_range_m), out)
+    return out
+
+
+def no_grid(arrays):
+    return arrays._replace(grid_n=np.zeros(3, dtype=np.int64))
+
+
+@st.composite
+def gridded_worlds(draw, dimensions=3):
+    world = World(dimensions, LO, HI, obstacles=tuple(draw(st.lists(obstacles, max_size=12))),
+                  terrain=Terrain(tuple(draw(st.lists(peaks, max_size=3)))), altitude_m=10.0)
+    arrays = world.compile(draw(st.floats(0.0, 3.0)), draw(st.floats(0.0, 5.0)),
+                           draw(st.one_of(st.just(math.inf), st.floats(20.0, 80.0))))
+    return with_broad_phase(arrays, dimensions, level=draw(st.integers(1, 5)))
+
+
+def snap(path, arrays, draw):
+    """Move some coordinates onto cell boundaries (faces, edges, corners of the lattice)."""
+    out = path.copy()
+    for q in range(out.shape[0]):
+        for axis in range(3):
+            if draw(st.booleans()):
+                n = int(arrays.grid_n[axis])
+                i = draw(st.integers(0, n))
+                v = arrays.grid_lo[axis] + i * arrays.grid_cell_m[axis]
+                out[q, axis] = min(max(v, LO[axis]), HI[axis])
+    return out
+
+
+@SETTINGS
+@given(arrays=gridded_worlds(), path=paths(), data=st.data())
+def test_terms_equal_with_and_without_grid(arrays, path, data):
+    if data.draw(st.booleans()):
+        path = snap(path, arrays, data.draw)
+    np.testing.assert_array_equal(k_terms(path, arrays, 100.0), k_terms(path, no_grid(arrays), 100.0))
+
+
+@SETTINGS
+@given(arrays=gridded_worlds(dimensions=2), path=paths(), data=st.data())
+def test_terms_equal_with_and_without_grid_2d(arrays, path, data):
+    path = path.copy()
+    path[:, 2] = 10.0
+    if data.draw(st.booleans()):
+        path = snap(path, arrays, data.draw)
+        path[:, 2] = 10.0
+    np.testing.assert_array_equal(k_terms(path, arrays, 100.0), k_terms(path, no_grid(arrays), 100.0))
+
+
+def lattice_of_boxes(level):
+    """One small box in the middle of every cell: a segment's candidates are the cells it visits."""
+    base = World(3, LO, HI).compile(0.0)
+    probe = with_broad_phase(base, 3, level=level)
+    n, lo, side = probe.grid_n, probe.grid_lo, probe.grid_cell_m
+    boxes = []
+    for k in range(n[2]):
+        for j in range(n[1]):
+            for i in range(n[0]):
+                c = lo + (np.array([i, j, k]) + 0.5) * side
+                boxes.append(Box(tuple(c - 0.25 * side), tuple(c + 0.25 * side)))
+    return with_broad_phase(World(3, LO, HI, obstacles=tuple(boxes)).compile(0.0), 3, level=level)
+
+
+def visited_cells(arrays, p0, p1):
+    ids, count, _ = segment_candidates(np.asarray(p0, float), np.asarray(p1, float), arrays.grid_lo,
+                                       arrays.grid_cell_m, arrays.grid_n, arrays.grid_start,
+                                       arrays.grid_solids, arrays.grid_ground)
+    return set(ids[:count].tolist()) if count >= 0 else None
+
+
+def crossed_cells(arrays, p0, p1, slack_m):
+    """Brute force: cells whose box, grown by ``slack_m`` (shrunk if negative), the segment meets."""
+    n, lo, side = arrays.grid_n, arrays.grid_lo, arrays.grid_cell_m
+    k, j, i = np.meshgrid(np.arange(n[2]), np.arange(n[1]), np.arange(n[0]), indexing="ij")
+    idx = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1)
+    a = lo + idx * side - slack_m
+    b = a + side + 2 * slack_m
+    p0 = np.asarray(p0, float)
+    d = np.asarray(p1, float) - p0
+    t0 = np.zeros(len(idx))
+    t1 = np.ones(len(idx))
+    for ax in range(3):
+        if d[ax] == 0.0:
+            outside = (p0[ax] < a[:, ax]) | (p0[ax] > b[:, ax])
+            t1[outside] = -1.0
+            continue
+        u, v = (a[:, ax] - p0[ax]) / d[ax], (b[:, ax] - p0[ax]) / d[ax]
+        t0 = np.maximum(t0, np.minimum(u, v))
+        t1 = np.minimum(t1, np.maximum(u, v))
+    hit = idx[t0 <= t1]
+    return set((hit[:, 0] + n[0] * (hit[:, 1] + n[1] * hit[:, 2])).tolist())
+
+
+@pytest.mark.parametrize("level", [1, 2])
+def test_walk_visits_every_cell_the_segment_crosses(level):
+    arrays = lattice_of_boxes(level)
+    rng = np.random.default_rng(level)
+    n, lo, side = arrays.grid_n, arrays.grid_lo, arrays.grid_cell_m
+    corners = 0
+    for trial in range(300):
+        p0, p1 = rng.uniform(LO, HI), rng.uniform(LO, HI)
+        if trial % 3 == 0:  # through lattice corners: the walk's hardest case
+            p0 = np.clip(lo + rng.integers(0, n + 1) * side, LO, HI)
+            p1 = np.clip(lo + rng.integers(0, n + 1) * side, LO, HI)
+        elif trial % 3 == 1:  # in a face plane
+            p0[0] = p1[0] = min(max(lo[0] + rng.integers(0, n[0] + 1) * side[0], LO[0]), HI[0])
+        visited = visited_cells(arrays, p0, p1)
+        assert visited is not None
+        # Every cell the segment truly passes through is visited; contacts with a face, edge or
+        # corner may resolve to either side, but the walk never strays farther than that.
+        inner = crossed_cells(arrays, p0, p1, -1e-7)
+        outer = crossed_cells(arrays, p0, p1, 1e-7)
+        assert inner <= visited <= outer, (p0, p1)
+        corners += len(outer) > len(inner)
+    assert corners > 50  # the boundary cases really were exercised
+
+
+def test_segment_off_the_grid_falls_back_to_every_solid():
+    world = World(3, LO, HI, obstacles=(Sphere((0.0, 0.0, 40.0), 5.0),))
+    arrays = with_broad_phase(world.compile(0.0), 3, level=2)
+    assert visited_cells(arrays, (0.0, 0.0, 40.0), (0.0, 0.0, 500.0)) is None
+    path = np.array([[0.0, 0.0, 500.0], [0.0, 0.0, 40.0]])
+    terms = k_terms(path, arrays, 1e3)
+    assert terms[1] == pytest.approx(5.0)
+    np.testing.assert_array_equal(terms, k_terms(path, no_grid(arrays), 1e3))
+
+
+@SETTINGS
+@given(arrays=gridded_worlds(), data=st.data())
+def test_clear_cells_are_inside_the_padded_band(arrays, data):
+    """Points of cells whose ground flag is 0 are inside the band the kernel tests (truly)."""
+    clear = np.flatnonzero(arrays.grid_ground == 0)
+    if not clear.size or arrays.terrain_on == 0.0:
+        return
+    n, lo, side = arrays.grid_n, arrays.grid_lo, arrays.grid_cell_m
+    terrain = Terrain(tuple(Peak(h, (a, b), sp) for h, a, b, sp in arrays.peaks))
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    cells = rng.choice(clear, size=min(40, clear.size), replace=False)
+    i, j, k = cells % n[0], (cells // n[0]) % n[1], cells // (n[0] * n[1])
+    corner = lo + np.stack([i, j, k], axis=1) * side
+    for u in (rng.uniform(0.0, 1.0, (cells.size, 3)), rng.integers(0, 2, (cells.size, 3)).astype(float)):
+        p = corner + u * side
+        agl = p[:, 2] - terrain.height_at(p[:, 0], p[:, 1])
+        assert np.all(agl >= arrays.agl_lo_m + arrays.terrain_pad_m)
+        assert np.all(agl <= arrays.agl_hi_m - arrays.terrain_pad_m)
+
+
+def test_level_grows_with_the_number_of_solids():
+    assert broad_phase_level(10, 3) == 2
+    assert broad_phase_level(64, 3) == 2
+    assert broad_phase_level(65, 3) == 3
+    assert broad_phase_level(1000, 3) == 4
+    assert broad_phase_level(1000, 2) == 4
+    assert broad_phase_level(2000, 2) == 5
+
+
+def test_grid_is_used_only_where_it_pays():
+    few = World(3, LO, HI, obstacles=(Sphere((0.0, 0.0, 40.0), 5.0),)).compile(0.0)
+    many = World(3, LO, HI, obstacles=tuple(Sphere((x, 0.0, 40.0), 1.0) for x in range(-40, 40, 2))).compile(0.0)
+    hilly = World(3, LO, HI, terrain=Terrain((Peak(20.0, (0.0, 0.0)),))).compile(0.0)
+    assert not broad_phase_pays(few)
+    assert broad_phase_pays(many)
+    assert broad_phase_pays(hilly)
+
+
+def _grazing_segment(rng, centre, radius):
+    """A segment whose closest approach to ``centre`` lies in (0.9 r, r): a short chord."""
+    d = rng.normal(size=3)
+    d /= np.linalg.norm(d)
+    off = rng.normal(size=3)
+    off -= (off @ d) * d
+    off *= rng.uniform(0.9, 1.0) * radius / np.linalg.norm(off)
+    half = rng.uniform(0.2, 3.0) * radius
+    mid = centre + off + rng.uniform(-0.5, 0.5) * radius * d
+    return np.clip(np.array([mid - half * d, mid + half * d]), LO, HI)
+
+
+@pytest.mark.parametrize("level", [1, 3, 5])
+def test_grazing_chords_are_never_culled(level):
+    rng = np.random.default_rng(level)
+    solids = [Sphere(tuple(rng.uniform(-40, 40, 2)) + (rng.uniform(10, 60),), rng.uniform(1, 12)) for _ in range(6)]
+    solids += [Cylinder(tuple(rng.uniform(-40, 40, 2)), rng.uniform(1, 10), 5.0, rng.uniform(20, 70)) for _ in range(4)]
+    corners = rng.uniform(-40, 30, (4, 3)) + [0, 0, 40]
+    solids += [Box(tuple(c), tuple(c + rng.uniform(2, 15, 3))) for c in corners]
+    arrays = with_broad_phase(World(3, LO, HI, obstacles=tuple(solids)).compile(0.5), 3, level=level)
+    hits = 0
+    for trial in range(1500):
+        s = solids[trial % len(solids)]
+        if isinstance(s, Sphere):
+            path = _grazing_segment(rng, np.array(s.center), s.radius_m + 0.5)
+        elif isinstance(s, Cylinder):
+            path = _grazing_segment(rng, np.array([*s.center, rng.uniform(s.z_min_m, s.z_max_m)]), s.radius_m + 0.5)
+        else:  # aim past a corner or an edge of the box
+            lo, hi = np.array(s.min) - 0.5, np.array(s.max) + 0.5
+            corner = np.where(rng.integers(0, 2, 3) == 1, hi, lo)
+            corner[trial % 3] = rng.uniform(lo[trial % 3], hi[trial % 3])
+            path = _grazing_segment(rng, corner, 0.3)
+        terms = k_terms(path, arrays, 1e3)
+        hits += terms[2] > 0
+        np.testing.assert_array_equal(terms, k_terms(path, no_grid(arrays), 1e3))
+    assert hits > 300
