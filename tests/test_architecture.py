@@ -10,11 +10,13 @@ PKG = Path(__file__).parents[1] / "src" / "uavpath_mission"
 # A layer may import only the layers listed for it (and errors, which imports nothing).
 ALLOWED = {
     "core": set(),
+    "geo": set(),
     "world": {"core"},
     "planning": {"core", "world"},
     "safety": {"world"},  # independent of the cost kernels by design
-    "scenario": {"world", "planning"},  # planner names come from the registry
-    "cli": {"core", "world", "planning", "safety", "scenario"},
+    "scenario": {"geo", "world", "planning"},  # planner names come from the registry
+    "mission": {"geo", "world"},  # never planning: it takes a path as an array
+    "cli": {"core", "geo", "world", "planning", "safety", "scenario", "mission"},
 }
 EXTERNAL_FORBIDDEN = {"core": {"pyproj", "pymavlink", "mavsdk"}}
 

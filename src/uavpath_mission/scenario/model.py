@@ -4,16 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..geo.frames import Home
 from ..world.world import World
 
-
-@dataclass(frozen=True)
-class Home:
-    """Origin of the local east-north-up frame (z = 0 is the home altitude)."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_amsl_m: float
+__all__ = ["Home", "PlannerConfig", "Scenario", "Vehicle"]
 
 
 @dataclass(frozen=True)
