@@ -30,8 +30,8 @@ class Home:
     alt_amsl_m: float
 
     def __post_init__(self):
-        if not (math.isfinite(self.lat_deg) and -90.0 < self.lat_deg < 90.0):
-            raise InputError(f"home latitude {self.lat_deg!r} is not in (-90, 90) degrees")
+        if not (math.isfinite(self.lat_deg) and -90.0 <= self.lat_deg <= 90.0):
+            raise InputError(f"home latitude {self.lat_deg!r} is not in [-90, 90] degrees")
         if not (math.isfinite(self.lon_deg) and -180.0 <= self.lon_deg <= 180.0):
             raise InputError(f"home longitude {self.lon_deg!r} is not in [-180, 180] degrees")
         if not math.isfinite(self.alt_amsl_m):
