@@ -56,7 +56,7 @@ def test_layers_import_only_downwards(path, tree):
     if layer not in ALLOWED:
         return
     inside, outside = package_imports(path, tree)
-    allowed = ALLOWED[layer] | {layer, "errors"}
+    allowed = ALLOWED[layer] | {layer, "errors", "files"}
     assert inside <= allowed, f"{path.name} imports {sorted(inside - allowed)}"
     assert not outside & EXTERNAL_FORBIDDEN.get(layer, set())
 

@@ -17,7 +17,7 @@ from ..scenario.load import MAX_ITERATIONS, MAX_POPULATION, MAX_SEED, MAX_WAYPOI
 from ..world.decomposition import decompose
 from .args import check_out_dir, check_plot_target, positive_int
 from .exit_codes import ExitCode
-from .files import write_atomic
+from ..files import write_atomic
 from .progress import ProgressBar
 from .render import plan_summary, summary_table
 from .study import limits_of, problem_of

@@ -44,7 +44,7 @@ from ..scenario.load import load_scenario, parse_scenario
 from ..scenario.model import PlannerConfig, Scenario
 from .args import positive_int
 from .exit_codes import ExitCode
-from .files import write_atomic
+from ..files import write_atomic
 from .progress import ProgressBar
 from .study import limits_of, problem_of, reference_of
 
