@@ -9,3 +9,14 @@ from pathlib import Path
 _TESTS = str(Path(__file__).resolve().parents[0])
 if _TESTS not in sys.path:
     sys.path.insert(0, _TESTS)
+
+
+import pytest  # noqa: E402
+from interop import mavsdk_mission_raw  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def mission_raw():
+    """MAVSDK's MissionRaw plugin (its file importers) on a GENERIC autopilot over 127.0.0.1."""
+    with mavsdk_mission_raw() as mr:
+        yield mr

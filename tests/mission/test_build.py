@@ -8,7 +8,11 @@ import pytest
 
 from uavpath_mission.errors import InputError
 from uavpath_mission.geo.frames import Home, LocalFrame
-from uavpath_mission.mission.build import MissionPolicy, acceptance_radius_m, build_mission
+from uavpath_mission.mission.build import (
+    MissionPolicy,
+    acceptance_radius_m,
+    build_mission,
+)
 from uavpath_mission.mission.items import Cmd, Firmware, Frame
 from uavpath_mission.scenario.load import load_scenario
 

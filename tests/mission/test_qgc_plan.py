@@ -5,22 +5,24 @@ from __future__ import annotations
 import json
 import math
 import os
-import socket
 import stat
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from interop import FIXTURES
 
 from uavpath_mission.errors import InputError
 from uavpath_mission.geo.frames import Home
 from uavpath_mission.mission import qgc_plan
-from uavpath_mission.mission.items import FenceCircle, FencePolygon, Firmware, MissionItem, MissionPlan
+from uavpath_mission.mission.items import (
+    FenceCircle,
+    FencePolygon,
+    Firmware,
+    MissionItem,
+    MissionPlan,
+)
 
-FIXTURES = Path(__file__).resolve().parents[3] / "shared" / "fixtures"
-if not FIXTURES.is_dir():
-    FIXTURES = Path("/work/shared/fixtures")
 SETTINGS = settings(max_examples=80, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
 
 # --------------------------------------------------------------------------------------------
@@ -214,27 +216,6 @@ def test_malformed_mavsdk_fixture_is_rejected(suffix):
 # --------------------------------------------------------------------------------------------
 # 3. MAVSDK's own parser (a GENERIC autopilot: it returns the file's items, no home item)
 # --------------------------------------------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def mission_raw():
-    mavsdk = pytest.importorskip("mavsdk")
-    from mavsdk.plugins.mission_raw import MissionRaw
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    ap = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.AUTOPILOT))
-    gcs = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION))
-    try:
-        ap.add_any_connection(f"udpin://127.0.0.1:{port}")
-        gcs.add_any_connection(f"udpout://127.0.0.1:{port}")
-        system = gcs.first_autopilot(10.0)
-        assert system is not None, "MAVSDK did not see the autopilot on 127.0.0.1"
-        yield MissionRaw(system)
-    finally:
-        gcs.destroy()
-        ap.destroy()
 
 
 def _ours(items, drop_home: bool):

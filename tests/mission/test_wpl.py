@@ -2,20 +2,25 @@
 
 import math
 import os
-import socket
 import stat
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
+from interop import FIXTURES
 
 from uavpath_mission.errors import InputError
 from uavpath_mission.geo.frames import Home
 from uavpath_mission.mission import wpl
-from uavpath_mission.mission.items import Cmd, Firmware, Frame, MissionItem, MissionPlan, deg_to_e7
+from uavpath_mission.mission.items import (
+    Cmd,
+    Firmware,
+    Frame,
+    MissionItem,
+    MissionPlan,
+    deg_to_e7,
+)
 
-FIXTURES = Path("/work/shared/fixtures")
 MP_FILE = FIXTURES / "qgc" / "MissionPlanner.waypoints"
 MAVSDK_FILE = FIXTURES / "mavsdk" / "mission_planner_sample.txt"
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -160,31 +165,6 @@ def test_pymavlink_reads_our_file(tmp_path_factory, plan):
         if ours.has_position:
             assert abs(wp.x - ours.lat_deg) <= 1e-6 and abs(wp.y - ours.lon_deg) <= 1e-6
         assert abs(wp.z - ours.z) <= 1e-3
-
-
-@pytest.fixture(scope="module")
-def mission_raw():
-    from mavsdk import ComponentType, Configuration, Mavsdk
-    from mavsdk.plugins.mission_raw import MissionRaw
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    ap = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
-    ap.add_any_connection(f"udpin://127.0.0.1:{port}")
-    gcs = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    gcs.add_any_connection(f"udpout://127.0.0.1:{port}")
-    mr = None
-    try:
-        system = gcs.first_autopilot(10.0)
-        assert system is not None, "MAVSDK saw no autopilot on 127.0.0.1"
-        mr = MissionRaw(system)
-        yield mr
-    finally:
-        if mr is not None:
-            mr.destroy()
-        gcs.destroy()
-        ap.destroy()
 
 
 @settings(max_examples=40, deadline=None)

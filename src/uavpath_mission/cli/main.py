@@ -7,7 +7,7 @@ import sys
 from typing import TextIO
 
 from ..errors import InputError, UavpathError
-from . import compare_cmd, plan_cmd, tune_cmd
+from . import compare_cmd, plan_cmd, show_cmd, tune_cmd
 from .exit_codes import ExitCode
 
 
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan_cmd.add_parser(sub)
     compare_cmd.add_parser(sub)
     tune_cmd.add_parser(sub)
+    show_cmd.add_parser(sub)
     return parser
 
 

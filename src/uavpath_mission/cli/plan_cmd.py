@@ -10,14 +10,21 @@ from pathlib import Path
 from typing import TextIO
 
 from ..errors import InputError
+from ..files import write_atomic
 from ..planning.registry import PLANNERS
 from ..planning.run import plan
 from ..safety.validator import validate_path
-from ..scenario.load import MAX_ITERATIONS, MAX_POPULATION, MAX_SEED, MAX_WAYPOINTS, load_scenario
+from ..scenario.load import (
+    MAX_ITERATIONS,
+    MAX_POPULATION,
+    MAX_SEED,
+    MAX_WAYPOINTS,
+    load_scenario,
+)
 from ..world.decomposition import decompose
 from .args import check_out_dir, check_plot_target, positive_int
 from .exit_codes import ExitCode
-from ..files import write_atomic
+from .export import add_export_arguments, build_export, export_summary, write_export
 from .progress import ProgressBar
 from .render import plan_summary, summary_table
 from .study import limits_of, problem_of
@@ -31,11 +38,13 @@ def add_parser(sub) -> None:
     p.add_argument("--iterations", type=positive_int(1, MAX_ITERATIONS), help="iterations")
     p.add_argument("--population", type=positive_int(4, MAX_POPULATION), help="population size")
     p.add_argument("--waypoints", type=positive_int(1, MAX_WAYPOINTS), metavar="K", help="intermediate points")
-    p.add_argument("--out", type=Path, metavar="DIR", help="write NAME.path.json here (only if valid)")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="write NAME.path.json, NAME.plan, NAME.waypoints and NAME.geojson here (only if valid)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--plot", type=Path, metavar="FILE", help="draw the world and the path (PNG, SVG, PDF)")
     p.add_argument("--cells", choices=("square", "hexagon"), help="with --plot: draw the decomposition too")
     p.add_argument("--cells-level", type=positive_int(1), default=2, metavar="L", help="its level, 1-4 (default 2)")
+    add_export_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -66,6 +75,11 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
 
     files: list[str] = []
     summary = plan_summary(scenario, result, report, runtime_s, files)
+    export = None
+    if report.ok and result.stuck_at is None:
+        # Refuses (exit 1, with the numbers) a mission over the vehicle's range before any file.
+        export = build_export(scenario, result.path, args)
+        summary["mission"] = export_summary(export, args)
     if args.plot is not None:
         from .plots import plan_figure  # matplotlib only when a plot is asked for
 
@@ -75,6 +89,7 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         files.append(str(plan_figure(args.plot, scenario, result.path, cells)))
     if report.ok and args.out is not None:
         target = args.out / f"{scenario.name}.path.json"
+        files.extend(write_export(export, args.out, scenario.name))
         files.append(str(target))
         write_atomic(target, json.dumps(summary, indent=2) + "\n")
 

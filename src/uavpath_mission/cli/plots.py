@@ -7,10 +7,10 @@ from typing import Any
 
 import numpy as np
 
+from ..files import write_atomic_bytes
 from ..planning.optimum import Reference
 from ..scenario.model import Scenario
 from ..world.obstacles import Box, Cylinder, Sphere
-from ..files import write_atomic_bytes
 
 
 def comparison_figure(target: Path, scenario: Scenario, runs: dict[str, list[dict[str, Any]]],

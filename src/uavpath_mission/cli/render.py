@@ -63,6 +63,13 @@ def summary_table(s: dict[str, Any]) -> str:
     ]
     if s["stuck_at"] is not None:
         rows.append(("stuck at", "(" + ", ".join(f"{c:.2f}" for c in s["stuck_at"]) + ") in a local minimum"))
+    m = s.get("mission")
+    if m is not None:
+        fence = f", {m['fence_items']} fence items" if m["fence"] else ""
+        rows.append(("mission", f"{m['items']} items for {m['firmware']} ({m['frame']} altitudes, ends with "
+                                f"{m['end']}{fence}); flies {m['length_m']:.0f} m in about "
+                                f"{m['flight_time_s']:.0f} s, needs {m['required_m']:.0f} m of "
+                                f"{m['available_m']:.0f} m with {m['reserve']:.0%} reserve"))
     if s["files"]:
         rows.append(("written", ", ".join(s["files"])))
     width = max(len(k) for k, _ in rows)

@@ -35,6 +35,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from ..errors import InputError, UavpathError
+from ..files import write_atomic
 from ..planning.optimum import Reference
 from ..planning.problem import PlanningProblem
 from ..planning.registry import PLANNER_CLASSES
@@ -44,7 +45,6 @@ from ..scenario.load import load_scenario, parse_scenario
 from ..scenario.model import PlannerConfig, Scenario
 from .args import positive_int
 from .exit_codes import ExitCode
-from ..files import write_atomic
 from .progress import ProgressBar
 from .study import limits_of, problem_of, reference_of
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geo.frames import Home, LocalFrame
-from ..world.obstacles import Box, Cylinder, Sphere
+from ..world.obstacles import Box, Cylinder, Sphere, describe
 from ..world.world import World
 from .items import Cmd, FenceCircle, FencePolygon, Frame, MissionItem, MissionType, deg_to_e7
 
@@ -35,6 +35,42 @@ def fence_from_world(world: World, home: Home, margin_m: float) -> tuple[tuple[F
             polygons.append(_polygon(frame, solid.min[0] - margin_m, solid.min[1] - margin_m,
                                      solid.max[0] + margin_m, solid.max[1] + margin_m, inclusion=False))
     return tuple(circles), tuple(polygons)
+
+
+def fence_conflicts(path_enu: np.ndarray, world: World, margin_m: float) -> list[str]:
+    """Obstacles whose fence footprint the path's ground track enters (it flies over or under
+    them, which the 3-D plan allows and a 2-D fence forbids); ``describe`` names, in file order."""
+    path = np.asarray(path_enu, dtype=float)[:, :2]
+    a, b = path[:-1], path[1:]
+    hits = []
+    for index, solid in world.solids():
+        if isinstance(solid, (Sphere, Cylinder)):
+            c = np.asarray(solid.center[:2], dtype=float)
+            d = b - a
+            dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
+            t = np.clip(np.einsum("ij,ij->i", c - a, d) / dd, 0.0, 1.0)
+            inside = np.linalg.norm(a + t[:, None] * d - c, axis=1) < solid.radius_m + margin_m
+        else:
+            lo = np.asarray(solid.min[:2], dtype=float) - margin_m
+            hi = np.asarray(solid.max[:2], dtype=float) + margin_m
+            inside = np.array([_segment_meets_rect(p, q, lo, hi) for p, q in zip(a, b)])
+        if inside.any():
+            hits.append(describe(world.obstacles[index], index))
+    return hits
+
+
+def _segment_meets_rect(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Liang-Barsky: does the segment p-q enter the open rectangle (lo, hi)?"""
+    t0, t1 = 0.0, 1.0
+    for axis in range(2):
+        d = q[axis] - p[axis]
+        if d == 0.0:
+            if not lo[axis] < p[axis] < hi[axis]:
+                return False
+            continue
+        u, v = sorted(((lo[axis] - p[axis]) / d, (hi[axis] - p[axis]) / d))
+        t0, t1 = max(t0, u), min(t1, v)
+    return t0 < t1
 
 
 def _polygon(frame: LocalFrame, x0: float, y0: float, x1: float, y1: float, *, inclusion: bool) -> FencePolygon:

@@ -21,8 +21,20 @@ from ..errors import InputError
 from ..files import write_atomic
 from ..geo.frames import Home
 from .fence import fence_items
-from .items import (GLOBAL_FRAMES, NAN_YAW_COMMANDS, Cmd, FenceCircle, FencePolygon, Firmware, Frame,
-                    MissionItem, MissionPlan, MissionType, deg_to_e7, e7_to_deg)
+from .items import (
+    GLOBAL_FRAMES,
+    NAN_YAW_COMMANDS,
+    Cmd,
+    FenceCircle,
+    FencePolygon,
+    Firmware,
+    Frame,
+    MissionItem,
+    MissionPlan,
+    MissionType,
+    deg_to_e7,
+    e7_to_deg,
+)
 
 GROUND_STATION = "uavpath-mission"
 SUPPORTED_FRAMES = frozenset({0, 2, 3, 5, 6, 10, 11})

@@ -31,8 +31,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..files import write_atomic
 from ..geo.frames import Home
-from .items import (GLOBAL_FRAMES, NAN_YAW_COMMANDS, Cmd, Firmware, Frame, MissionItem, MissionPlan,
-                    deg_to_e7, e7_to_deg)
+from .items import GLOBAL_FRAMES, NAN_YAW_COMMANDS, Cmd, Firmware, Frame, MissionItem, MissionPlan, deg_to_e7, e7_to_deg
 
 HEADER = "QGC WPL 110"
 SUPPORTED_FRAMES = frozenset({0, 2, 3, 5, 6, 10, 11})

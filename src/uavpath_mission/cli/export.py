@@ -1,0 +1,101 @@
+"""From a validated path to mission files: build, check the range, write `.plan`, `.waypoints`, GeoJSON.
+
+Only ``plan`` calls this, and only after the independent validator accepted the path. The
+files are re-read by our own strict readers before anything is written, so a file we write is
+one we (and a vehicle) would accept.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import PlanningError
+from ..files import write_atomic
+from ..mission import geojson, qgc_plan, wpl
+from ..mission.build import (
+    ENDINGS,
+    FRAMES,
+    MissionPolicy,
+    acceptance_radius_m,
+    build_mission,
+)
+from ..mission.energy import MissionBudget, check_budget, mission_budget
+from ..mission.fence import fence_conflicts, fence_from_world, fence_items
+from ..mission.items import Firmware, MissionPlan
+from ..scenario.model import Scenario
+
+
+def add_export_arguments(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("mission export (with --out)")
+    g.add_argument("--firmware", choices=[f.value for f in Firmware], default="ardupilot",
+                   help="firmware flavour of the items (default ardupilot)")
+    g.add_argument("--frame", choices=list(FRAMES), default="relative",
+                   help="altitude frame: above home, AMSL, or above terrain (ArduPilot only)")
+    g.add_argument("--end", choices=ENDINGS, default="land", help="how the mission ends (default land)")
+    g.add_argument("--fence", action="store_true",
+                   help="add a geofence: obstacle footprints excluded, bounds included (2-D: see docs)")
+    g.add_argument("--reserve", type=float, default=0.2, metavar="R",
+                   help="share of the range kept in reserve (default 0.2)")
+
+
+@dataclass(frozen=True)
+class Export:
+    plan: MissionPlan
+    budget: MissionBudget
+    texts: dict[str, str]  # file suffix -> contents
+
+
+def build_export(scenario: Scenario, path: np.ndarray, args: argparse.Namespace) -> Export:
+    """Items, range check and file contents for a validated ``path``; nothing is written."""
+    v = scenario.vehicle
+    path = np.asarray(path, dtype=float)
+    ground = np.zeros(len(path))  # a 2-D world flies over flat ground at the home altitude
+    if scenario.world.has_ground:
+        ground = np.asarray(scenario.world.terrain.height_at(path[:, 0], path[:, 1]), dtype=float)
+    budget = mission_budget(path, op_range_m=v.op_range_m, cruise_speed_mps=v.cruise_speed_mps,
+                            climb_rate_mps=v.climb_rate_mps, descent_rate_mps=v.descent_rate_mps,
+                            end=args.end, reserve=args.reserve, ground_m=ground)
+    check_budget(budget)
+    policy = MissionPolicy(firmware=Firmware(args.firmware), frame=args.frame, end=args.end,
+                           cruise_speed_mps=v.cruise_speed_mps,
+                           acceptance_radius_m=acceptance_radius_m(v.safety_margin_m), max_leg_m=v.max_leg_m)
+    plan = build_mission(path, scenario.home, policy, ground)
+    if args.fence:
+        crossed = fence_conflicts(path, scenario.world, v.safety_margin_m)
+        if crossed:
+            raise PlanningError(f"{scenario.source}: --fence: the path flies over or under {', '.join(crossed)}; "
+                                "a fence excludes the whole column above a footprint, so the vehicle would "
+                                "breach it (export without --fence)")
+        circles, polygons = fence_from_world(scenario.world, scenario.home, v.safety_margin_m)
+        plan = replace(plan, fence=fence_items(circles, polygons), fence_circles=circles, fence_polygons=polygons)
+    texts = {".plan": qgc_plan.dumps(plan), ".waypoints": wpl.dumps(plan),
+             ".geojson": geojson.dumps(plan, path, scenario.name)}
+    # Our readers refuse what a vehicle would refuse: read our own output back before writing it.
+    qgc_plan.loads(texts[".plan"], f"{scenario.name}.plan")
+    wpl.loads(texts[".waypoints"], f"{scenario.name}.waypoints", plan.firmware, home=plan.home)
+    return Export(plan, budget, texts)
+
+
+def write_export(export: Export, out_dir: Path, name: str) -> list[str]:
+    files = []
+    for suffix, text in export.texts.items():
+        target = out_dir / f"{name}{suffix}"
+        write_atomic(target, text)
+        files.append(str(target))
+    return files
+
+
+def export_summary(export: Export, args: argparse.Namespace) -> dict[str, Any]:
+    b = export.budget
+    return {
+        "firmware": export.plan.firmware.value, "frame": args.frame, "end": args.end, "fence": bool(args.fence),
+        "items": len(export.plan.mission), "fence_items": len(export.plan.fence),
+        "length_m": b.length_m, "climb_m": b.climb_m, "descent_m": b.descent_m,
+        "flight_time_s": b.flight_time_s, "required_m": b.required_m, "available_m": b.available_m,
+        "reserve": b.reserve,
+    }
