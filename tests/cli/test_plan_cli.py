@@ -76,9 +76,11 @@ def test_json_summary_has_every_documented_key(small):
 
 
 def test_options_override_the_scenario(small):
-    code, out, _ = run_cli("plan", str(small), "--json", "--iterations", "5", "--population", "6", "--waypoints", "2")
+    # PSO spends exactly population x (iterations + 1) evaluations (BOA's throws add a varying number).
+    code, out, _ = run_cli("plan", str(small), "--json", "--algorithm", "pso", "--iterations", "5", "--population", "6",
+                           "--waypoints", "2")
     s = json.loads(out)
-    assert code == 0 and s["iterations"] == 5 and s["evaluations"] == 6 * 6
+    assert code == 0 and s["algorithm"] == "pso" and s["iterations"] == 5 and s["evaluations"] == 6 * 6
     assert len(s["path"]) == 2 + 2 + 1  # start, take-off top, 2 points, goal
 
 
@@ -93,10 +95,11 @@ def test_out_writes_the_path_file_listed_in_the_summary(small, tmp_path):
     code, out, _ = run_cli("plan", str(small), "--json", "--out", str(out_dir))
     s = json.loads(out)
     assert code == 0
-    assert s["files"] == [str(out_dir / "small.path.json")]
+    names = ["small.plan", "small.waypoints", "small.geojson", "small.path.json"]
+    assert s["files"] == [str(out_dir / n) for n in names]
     written = json.loads((out_dir / "small.path.json").read_text())
     assert written["path"] == s["path"]
-    assert [p.name for p in out_dir.iterdir()] == ["small.path.json"]  # no temporary left behind
+    assert sorted(p.name for p in out_dir.iterdir()) == sorted(names)  # no temporary left behind
 
 
 def test_no_valid_path_exits_1_names_the_segment_and_writes_nothing(tmp_path):

@@ -569,7 +569,8 @@ def test_valid_control_files_plan_through_the_cli(tmp_path, data):
     written = sorted(out_dir.iterdir()) if out_dir.exists() else []
     name = data.get("name", "control")
     if rc == 0:
-        assert [p.name for p in written] == [f"{name}.path.json"]
+        assert [p.name for p in written] == sorted(f"{name}{suffix}" for suffix in
+                                                   (".geojson", ".path.json", ".plan", ".waypoints"))
     else:
         assert written == []
 

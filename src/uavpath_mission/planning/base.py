@@ -74,18 +74,22 @@ def run_chunked(step: Callable[[int, int], float | None], stop: Termination, pro
     ``step`` runs ``n`` iterations from ``it0`` and returns the best cost so far, or None once
     the planner has finished early (APF at the goal or stuck);
     ``evaluations()`` is the number of cost evaluations spent so far. Near an evaluation budget
-    the chunks shrink, using ``evals_per_iter`` as the estimate, so a run overshoots the budget
-    by at most one iteration.
+    the chunks shrink, using the larger of ``evals_per_iter`` and the cost per iteration seen so
+    far as the estimate, so a run overshoots the budget by about one iteration.
     """
     started = time.monotonic()
+    first = evaluations()
     done = 0
     while done < stop.max_iters:
         n = min(CHUNK_ITERS, stop.max_iters - done)
         if stop.max_evaluations is not None:
-            remaining = stop.max_evaluations - evaluations()
+            spent = evaluations()
+            remaining = stop.max_evaluations - spent
             if remaining <= 0:
                 break
-            n = min(n, max(1, remaining // max(evals_per_iter, 1)))
+            # The observed cost of an iteration (BOA's throws make it vary) when it is higher.
+            per_iter = max(evals_per_iter, (spent - first) / done if done else 0.0, 1.0)
+            n = min(n, max(1, int(remaining // per_iter)))
         best = step(done, n)
         if best is None:
             break

@@ -19,15 +19,15 @@ from .problem import PlannerSpecs, PlanningProblem, PlanResult, Progress, Termin
 class BoaParams:
     population: int = 50
     n_points: int = 5  # K, the most intermediate points; the agent deletes and re-inserts them
-    p: float = 0.8  # switch probability (global move)
+    p: float = 0.62  # switch probability (global move); Arora & Singh 0.8 (see docs/algorithms/boa.md)
     c0: float = 0.01  # initial sensory modality
-    a: float = 0.1  # power exponent
+    a: float = 0.34  # power exponent; Arora & Singh 0.1
     agent: bool = True  # the intelligent throwing agent (False: canonical BOA, for ablations)
-    stall_iters: int = 8  # iterations without improvement before a butterfly is thrown
-    ratio_max: float = 1.3  # length / straight distance that counts as a poor path
-    throw0: float = 0.5  # first throw length, in normalised units (1 = half the bounds)
-    s0: float = 0.3  # step-dependent penalty: weights start at s0 * (w1, w2)
-    free_share: float = 0.25  # share of the first population seeded through free cells
+    stall_iters: int = 4  # iterations without improvement before a butterfly is thrown
+    ratio_max: float = 1.42  # length / straight distance that counts as a poor path
+    throw0: float = 0.85  # first throw length, in normalised units (1 = half the bounds)
+    s0: float = 0.35  # step-dependent penalty: weights start at s0 * (w1, w2)
+    free_share: float = 0.2  # share of the first population seeded through free cells
 
 
 def schedule_length(it0: int, evaluations: float, stop: Termination, population: int) -> int:
