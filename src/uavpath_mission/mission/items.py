@@ -75,6 +75,21 @@ NAN_YAW_COMMANDS = frozenset({Cmd.NAV_WAYPOINT, Cmd.NAV_TAKEOFF, Cmd.NAV_LAND})
 MAV_TYPE_QUADROTOR = 2
 
 
+def nan_allowed(firmware: Firmware, command: int, frame: int, index: int) -> bool:
+    """May field ``index`` (0-3 = param1-4, 6 = z) of this item be NaN on ``firmware``?
+
+    ArduPilot (``AP_Mission::sanity_check_params``) accepts a NaN only as the yaw (param4) of
+    WAYPOINT, TAKEOFF and LAND. PX4 also accepts NaN in the params of items without a position
+    (QGC writes camera and gimbal items so), but never a NaN altitude for a positioned item nor
+    a NaN in param1-3 of WAYPOINT, TAKEOFF and LAND, which it reads as numbers.
+    """
+    if index == 3 and command in NAN_YAW_COMMANDS:
+        return True
+    if firmware is Firmware.ARDUPILOT or command in NAN_YAW_COMMANDS:
+        return False
+    return frame not in GLOBAL_FRAMES
+
+
 def deg_to_e7(deg: float) -> int:
     """Degrees to the wire's integer degrees x 1e7, rounded (not truncated)."""
     return int(round(deg * 1e7))

@@ -23,7 +23,6 @@ from ..geo.frames import Home
 from .fence import fence_items
 from .items import (
     GLOBAL_FRAMES,
-    NAN_YAW_COMMANDS,
     Cmd,
     FenceCircle,
     FencePolygon,
@@ -34,6 +33,7 @@ from .items import (
     MissionType,
     deg_to_e7,
     e7_to_deg,
+    nan_allowed,
 )
 
 GROUND_STATION = "uavpath-mission"
@@ -58,16 +58,17 @@ def _num(value: float, where: str, *, nan_ok: bool = False):
     if math.isnan(v) and nan_ok:
         return None
     if not math.isfinite(v):
-        raise _err("<plan>", where, f"value {v!r} cannot be written (only p4 may be NaN)")
+        raise _err("<plan>", where, f"value {v!r} cannot be written (a vehicle rejects it)")
     return v
 
 
-def _simple_item(item: MissionItem, jump_id: int) -> dict:
+def _simple_item(item: MissionItem, jump_id: int, firmware: Firmware) -> dict:
     where = f"mission item {item.seq}"
     if item.frame not in SUPPORTED_FRAMES:
         raise _err("<plan>", where, f"frame {item.frame} is not supported")
-    p = [_num(v, f"{where} param{i + 1}", nan_ok=(i == 3)) for i, v in enumerate(item.params)]
-    z = _num(item.z, f"{where} z")
+    p = [_num(v, f"{where} param{i + 1}", nan_ok=nan_allowed(firmware, item.command, item.frame, i))
+         for i, v in enumerate(item.params)]
+    z = _num(item.z, f"{where} z", nan_ok=nan_allowed(firmware, item.command, item.frame, 6))
     if item.has_position:
         lat, lon = e7_to_deg(item.x), e7_to_deg(item.y)
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
@@ -85,7 +86,7 @@ def to_plan_dict(plan: MissionPlan) -> dict:
     """The `.plan` JSON object for ``plan`` (InputError if it cannot be written faithfully)."""
     ardupilot = plan.firmware is Firmware.ARDUPILOT
     items = plan.mission[1:] if ardupilot else plan.mission
-    mission_items = [_simple_item(it, it.seq if ardupilot else it.seq + 1) for it in items]
+    mission_items = [_simple_item(it, it.seq if ardupilot else it.seq + 1, plan.firmware) for it in items]
     derived = fence_items(plan.fence_circles, plan.fence_polygons)
     if plan.fence and (len(plan.fence) != len(derived) or not all(a.same_as(b) for a, b in zip(plan.fence, derived))):
         raise _err("<plan>", "fence", "fence items do not match fence_circles/fence_polygons")
@@ -245,10 +246,12 @@ def _simple(src: str, obj: dict, name: str, seq: int, firmware: Firmware) -> Mis
         raise _err(src, name, f"frame {frame} is not supported (use 0, 2, 3, 5, 6, 10 or 11)")
     if firmware is Firmware.PX4 and frame in (Frame.GLOBAL_TERRAIN_ALT, Frame.GLOBAL_TERRAIN_ALT_INT):
         raise _err(src, name, f"frame {frame} (above terrain) is not supported by PX4")
-    if command in NAN_YAW_COMMANDS:
-        for k in range(3):
-            if math.isnan(p[k]):
-                raise _err(src, name, f"params[{k}] is null: only the yaw (params[3]) of command {command} may be")
+    for k in (0, 1, 2, 3):
+        if math.isnan(p[k]) and not nan_allowed(firmware, command, frame, k):
+            allowed = "only the yaw (params[3]) of commands 16, 21 and 22 may be"
+            raise _err(src, name, f"params[{k}] is null: {firmware.value} rejects it ({allowed})")
+    if frame not in GLOBAL_FRAMES and math.isnan(p[6]) and not nan_allowed(firmware, command, frame, 6):
+        raise _err(src, name, f"params[6] is null: {firmware.value} rejects a NaN there")
     if frame in GLOBAL_FRAMES:
         if math.isnan(p[6]):
             raise _err(src, name, "altitude (params[6]) is null: a vehicle rejects a NaN altitude")

@@ -31,7 +31,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..files import write_atomic
 from ..geo.frames import Home
-from .items import GLOBAL_FRAMES, NAN_YAW_COMMANDS, Cmd, Firmware, Frame, MissionItem, MissionPlan, deg_to_e7, e7_to_deg
+from .items import GLOBAL_FRAMES, Cmd, Firmware, Frame, MissionItem, MissionPlan, deg_to_e7, e7_to_deg, nan_allowed
 
 HEADER = "QGC WPL 110"
 SUPPORTED_FRAMES = frozenset({0, 2, 3, 5, 6, 10, 11})
@@ -78,7 +78,7 @@ def _where(source: str) -> str:
     return source if source.isprintable() else json.dumps(source)
 
 
-def _parse_row(fields: list[str], where: str) -> MissionItem:
+def _parse_row(fields: list[str], where: str, firmware: Firmware) -> MissionItem:
     def fail(problem: str):
         raise InputError(f"{where}: {problem}")
 
@@ -102,10 +102,12 @@ def _parse_row(fields: list[str], where: str) -> MissionItem:
     if command > 65535 or ints[1] > 1 or ints[11] > 1:
         fail("command must be < 65536, current and autocontinue 0 or 1")
     for i, v in floats.items():
-        if math.isnan(v) and i == 10:
+        if math.isnan(v) and i == 10 and frame in GLOBAL_FRAMES:
             fail("altitude is NaN")
-        if math.isnan(v) and not (i == 7 and command in NAN_YAW_COMMANDS):
-            fail(f"{_FIELDS[i]} is NaN (only param4 of commands 16, 21 and 22 may be)")
+        index = {4: 0, 5: 1, 6: 2, 7: 3, 10: 6}.get(i)
+        if math.isnan(v) and (index is None or not nan_allowed(firmware, command, frame, index)):
+            fail(f"{_FIELDS[i]} is NaN ({firmware.value} accepts a NaN only as param4 of commands 16, 21 and 22"
+                 f"{'' if firmware is Firmware.ARDUPILOT else ' and in items without a position'})")
         if math.isinf(v):
             fail(f"{_FIELDS[i]} is infinite")
     lat, lon = floats[8], floats[9]
@@ -137,7 +139,7 @@ def loads(text: str, source: str, firmware: Firmware = Firmware.ARDUPILOT, *,
     for n, line in enumerate(lines[1:], start=2):
         line = line.strip()
         if line and not line.startswith("#"):
-            rows.append((n, _parse_row(line.split(), f"{where}: line {n}")))
+            rows.append((n, _parse_row(line.split(), f"{where}: line {n}", firmware)))
     file_home = None
     if rows:
         n, first = rows[0]
