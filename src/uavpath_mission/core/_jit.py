@@ -2,11 +2,37 @@
 
 Disk caching is always on so a second process starts without compiling. ``fastmath`` stays off:
 the kernels are checked against NumPy twins to ~1e-12 and must stay deterministic.
+
+Numba decides whether a cached kernel is stale from the time stamp of the kernel's *own* file,
+so a kernel that inlines one from another file (``cost`` calls ``geometry`` and ``broadphase``,
+``boa`` calls ``cost``) would keep running the old code after that other file changed: a
+``git pull`` in a working tree, or an edit, could silently run yesterday's collision test. So
+the cache goes to a folder named after a hash of every source file in ``core`` and the Numba
+version: any change to any kernel gives a fresh cache. ``NUMBA_CACHE_DIR``, if set, wins.
 """
 
+import hashlib
+import os
+from pathlib import Path
+
+import numba
 from numba import njit
 
 _FLAGS = {"cache": True, "fastmath": False, "error_model": "numpy", "nogil": True}
+
+
+def cache_dir_for(core: Path, numba_version: str) -> Path:
+    """``core/__pycache__/numba-<hash of the sources and the Numba version>``."""
+    digest = hashlib.sha256(numba_version.encode())
+    for source in sorted(core.glob("*.py")):
+        digest.update(source.name.encode() + b"\0" + source.read_bytes())
+    return core / "__pycache__" / f"numba-{digest.hexdigest()[:16]}"
+
+
+if not os.environ.get("NUMBA_CACHE_DIR"):
+    # Read by Numba when each kernel is decorated, i.e. after this line. A folder that cannot be
+    # written (a read-only install) makes Numba fall back to its own user-wide cache.
+    numba.config.CACHE_DIR = str(cache_dir_for(Path(__file__).resolve().parent, numba.__version__))
 
 
 def kernel(fn=None, *, parallel: bool = False):

@@ -67,20 +67,37 @@ def segment_collision(p0, p1, world, check_ground):
     dy = p1[1] - p0[1]
     dz = p1[2] - p0[2]
     seg_len = math.sqrt(dx * dx + dy * dy + dz * dz)
-    n_solids = world.spheres.shape[0] + world.cylinders.shape[0] + world.boxes.shape[0]
-    ids = np.empty(0, dtype=np.int64)
-    n = -1
+    inside = 0.0
+    count = 0
     flagged = True
+    n = -1
     if world.grid_n[0] > 0:
         ids, n, flagged = segment_candidates(p0, p1, world.grid_lo, world.grid_cell_m, world.grid_n,
                                              world.grid_start, world.grid_solids, world.grid_ground)
-    inside = 0.0
-    count = 0
-    for m in range(n_solids if n < 0 else n):
-        t_in, t_out = _solid_chord(p0, p1, world, m if n < 0 else ids[m])
-        if t_out > t_in:
-            inside += (t_out - t_in) * seg_len
-            count += 1
+        for m in range(n):
+            t_in, t_out = _solid_chord(p0, p1, world, ids[m])
+            if t_out > t_in:
+                inside += (t_out - t_in) * seg_len
+                count += 1
+    if n < 0:  # no grid, or the segment leaves it: every solid, kind by kind (same id order)
+        s = world.spheres
+        for i in range(s.shape[0]):
+            t_in, t_out = sphere_interval(p0, p1, s[i, 0], s[i, 1], s[i, 2], s[i, 3])
+            if t_out > t_in:
+                inside += (t_out - t_in) * seg_len
+                count += 1
+        c = world.cylinders
+        for i in range(c.shape[0]):
+            t_in, t_out = cylinder_interval(p0, p1, c[i, 0], c[i, 1], c[i, 2], c[i, 3], c[i, 4])
+            if t_out > t_in:
+                inside += (t_out - t_in) * seg_len
+                count += 1
+        b = world.boxes
+        for i in range(b.shape[0]):
+            t_in, t_out = box_interval(p0, p1, b[i, 0], b[i, 1], b[i, 2], b[i, 3], b[i, 4], b[i, 5])
+            if t_out > t_in:
+                inside += (t_out - t_in) * seg_len
+                count += 1
     ground = 0.0
     if check_ground and world.terrain_on > 0.0 and flagged:
         lo = world.agl_lo_m + world.terrain_pad_m
