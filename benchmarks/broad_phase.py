@@ -61,7 +61,7 @@ def main() -> None:
     params = CostParams(3.0, 2.0, 1e9)
     print(f"{args.threads} thread(s), median of {args.repeats}")
     print("| world | grid | us/path, grid | us/path, all solids | speed-up |\n|---|---|---|---|---|")
-    for n in (10, 30, 100, 300, 1000, 10000):
+    for n in (10, 30, 100, 300, 1000, 2000, 4000, 10000):
         radius_m = 30.0 / n ** (1 / 3)
         spheres = tuple(Sphere(tuple(rng.uniform(0, 100, 3)), float(radius_m)) for _ in range(n))
         arrays = World(3, (0, 0, 0), (100, 100, 100), spheres).compile(0.0)._replace(terrain_on=0.0)

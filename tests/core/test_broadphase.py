@@ -94,7 +94,7 @@ def lattice_of_boxes(level):
 def visited_cells(arrays, p0, p1):
     ids, count, _ = segment_candidates(np.asarray(p0, float), np.asarray(p1, float), arrays.grid_lo,
                                        arrays.grid_cell_m, arrays.grid_n, arrays.grid_start,
-                                       arrays.grid_solids, arrays.grid_ground)
+                                       arrays.grid_solids, arrays.grid_ground, np.empty(1, dtype=np.int64))
     return set(ids[:count].tolist()) if count >= 0 else None
 
 
@@ -186,7 +186,7 @@ def test_level_grows_with_the_number_of_solids():
 
 def test_grid_is_used_only_where_it_pays():
     few = World(3, LO, HI, obstacles=(Sphere((0.0, 0.0, 40.0), 5.0),)).compile(0.0)
-    many = World(3, LO, HI, obstacles=tuple(Sphere((x, 0.0, 40.0), 1.0) for x in range(-40, 40, 2))).compile(0.0)
+    many = World(3, LO, HI, obstacles=tuple(Sphere((x / 20.0, 0.0, 40.0), 0.01) for x in range(-800, 800))).compile(0.0)
     hilly = World(3, LO, HI, terrain=Terrain((Peak(20.0, (0.0, 0.0)),))).compile(0.0)
     assert not broad_phase_pays(few)
     assert broad_phase_pays(many)

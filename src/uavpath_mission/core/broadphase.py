@@ -199,24 +199,24 @@ def _axis_walk(v0, v1, origin, size, n):
 
 
 @kernel
-def segment_candidates(p0, p1, grid_lo, cell_m, n, start, solids, flags):
-    """(solid ids, count, ground flagged) for the cells the segment visits; count -1 off the grid.
+def segment_candidates(p0, p1, grid_lo, cell_m, n, start, solids, flags, buf):
+    """(buffer of solid ids, count, ground flagged) for the cells the segment visits; count -1 off
+    the grid. ``buf`` is scratch space, returned (grown if it was too small) for the next call.
 
     The walk takes exactly ``sum |last - first|`` steps, each to a face neighbour on the axis
     whose next boundary comes first, so it always ends in the end point's cell. Scalars, not
-    small arrays, keep it free of allocations but the candidate buffer.
+    small arrays, and a reused buffer keep it free of allocations.
     """
     i, i1, ti, di = _axis_walk(p0[0], p1[0], grid_lo[0], cell_m[0], n[0])
     j, j1, tj, dj = _axis_walk(p0[1], p1[1], grid_lo[1], cell_m[1], n[1])
     k, k1, tk, dk = _axis_walk(p0[2], p1[2], grid_lo[2], cell_m[2], n[2])
     if i < 0 or i1 < 0 or j < 0 or j1 < 0 or k < 0 or k1 < 0:
-        return np.empty(0, dtype=np.int64), -1, True
+        return buf, -1, True
     si = 1 if i1 > i else -1
     sj = 1 if j1 > j else -1
     sk = 1 if k1 > k else -1
     nx = n[0]
     nxy = n[0] * n[1]
-    buf = np.empty(16, dtype=np.int64)
     cell = i + nx * j + nxy * k
     buf, count = _append(buf, 0, start, solids, cell)
     flagged = flags[cell] != 0

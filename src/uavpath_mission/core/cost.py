@@ -57,8 +57,21 @@ def _solid_chord(p0, p1, world, s):
 
 
 @kernel
+def candidate_buffer(world):
+    """Scratch space for the broad phase's candidate list (empty without a grid)."""
+    return np.empty(16 if world.grid_n[0] > 0 else 0, dtype=np.int64)
+
+
+@kernel
 def segment_collision(p0, p1, world, check_ground):
-    """(length inside inflated solids, solids entered, length out of the ground band) of a segment.
+    """(length inside inflated solids, solids entered, length out of the ground band) of a segment."""
+    inside, count, ground, _ = segment_collision_buf(p0, p1, world, check_ground, candidate_buffer(world))
+    return inside, count, ground
+
+
+@kernel
+def segment_collision_buf(p0, p1, world, check_ground, buf):
+    """``segment_collision`` with the caller's candidate buffer; returns it (maybe grown) last.
 
     With a broad-phase grid only the solids listed in the visited cells are tested, in id
     order, and the ground only when a visited cell is flagged: the same sums as testing all.
@@ -72,10 +85,10 @@ def segment_collision(p0, p1, world, check_ground):
     flagged = True
     n = -1
     if world.grid_n[0] > 0:
-        ids, n, flagged = segment_candidates(p0, p1, world.grid_lo, world.grid_cell_m, world.grid_n,
-                                             world.grid_start, world.grid_solids, world.grid_ground)
+        buf, n, flagged = segment_candidates(p0, p1, world.grid_lo, world.grid_cell_m, world.grid_n,
+                                             world.grid_start, world.grid_solids, world.grid_ground, buf)
         for m in range(n):
-            t_in, t_out = _solid_chord(p0, p1, world, ids[m])
+            t_in, t_out = _solid_chord(p0, p1, world, buf[m])
             if t_out > t_in:
                 inside += (t_out - t_in) * seg_len
                 count += 1
@@ -104,7 +117,7 @@ def segment_collision(p0, p1, world, check_ground):
         hi = world.agl_hi_m - world.terrain_pad_m
         ground = segment_ground_length(p0, p1, world.peaks, lo, hi, world.terrain_pad_m,
                                        world.terrain_max_step_m)
-    return inside, count, ground
+    return inside, count, ground, buf
 
 
 @kernel
@@ -121,6 +134,7 @@ def path_terms_into(path, world, op_range_m, out):
     solid_len = 0.0
     solid_count = 0.0
     terrain_len = 0.0
+    buf = candidate_buffer(world)
     for j in range(path.shape[0] - 1):
         p0 = path[j]
         p1 = path[j + 1]
@@ -128,7 +142,7 @@ def path_terms_into(path, world, op_range_m, out):
         dy = p1[1] - p0[1]
         dz = p1[2] - p0[2]
         length += math.sqrt(dx * dx + dy * dy + dz * dz)
-        inside, count, ground = segment_collision(p0, p1, world, not _is_ground_leg(path, j))
+        inside, count, ground, buf = segment_collision_buf(p0, p1, world, not _is_ground_leg(path, j), buf)
         solid_len += inside
         solid_count += count
         terrain_len += ground

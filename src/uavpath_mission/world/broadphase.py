@@ -22,7 +22,7 @@ from .decomposition import LEVEL1_DIVISIONS, TERRAIN_MAX_SAMPLES, TERRAIN_TOL_M
 BASE_LEVEL = 2
 MAX_CELLS = 1 << 21  # ~2 M cells: 17 MB of offsets and flags at most
 SOLIDS_PER_LEVEL_CELL = 64  # each finer level takes 8x (3-D) or 4x (2-D) as many solids
-MIN_SOLIDS = 24  # below this, testing every solid is faster than walking the grid
+MIN_SOLIDS = 1500  # below this, testing every solid is faster than walking the grid
 # Points this far outside the bounds still fall in the grid (rounding in the planners' clamps).
 GRID_PAD_M = 1.0e-3
 
@@ -30,9 +30,10 @@ GRID_PAD_M = 1.0e-3
 def broad_phase_pays(arrays: WorldArrays) -> bool:
     """Whether the grid makes scoring cheaper: many solids, or hills whose test it can skip.
 
-    Measured by ``benchmarks/broad_phase.py`` (one core): with 10 spheres the walk costs 6.1 us
-    a path against 5.1 us testing them all; at 30 it is 2x faster, at 1000 15x. Over hills most
-    legs skip the sampled ground test (fig12: 1.5x).
+    Measured by ``benchmarks/broad_phase.py`` (one core, random 8-point paths): testing every
+    solid costs about 2-3 ns per sphere and segment (the loops vectorise), so the walk (~20 ns a
+    cell) pays only from about 1200 spheres (2000: 1.5x, 10 000: 3x). Over hills most legs
+    skip the sampled ground test, which does pay (fig12: 1.4x).
     """
     n_solids = arrays.spheres.shape[0] + arrays.cylinders.shape[0] + arrays.boxes.shape[0]
     hills = arrays.terrain_on > 0.0 and arrays.peaks.shape[0] > 0
