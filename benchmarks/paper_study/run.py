@@ -5,7 +5,7 @@
 * "random" parameters are the scenario's own ``[planner]`` values (population, iterations,
   intermediate points), as the paper's first runs use whatever the defaults were;
 * "tuned" parameters come from the greedy search of ``uavpath-mission tune``
-  (``uavpath_mission.cli.tune_cmd.tune``, imported, not copied), run per scenario and planner on
+  (``uavpath_mission.cli.tuning.tune``, imported, not copied), run per scenario and planner on
   seeds 1..``--tune-seeds``;
 * both are then run on seeds 1..``--seeds`` and summarised per planner by medians: the cost
   after the first iteration (``history[0]``), the final cost, the drop, the iterations until
@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from uavpath_mission.cli.compare_cmd import CONVERGED_WITHIN
-from uavpath_mission.cli.tune_cmd import DEFAULT_GRID, DEFAULT_SEEDS, Candidate, RunRecord, Study, run_once, tune
+from uavpath_mission.cli.tuning import DEFAULT_GRID, DEFAULT_SEEDS, Candidate, RunRecord, Study, run_once, tune
 from uavpath_mission.planning.boa import BoaParams, BoaPlanner
 from uavpath_mission.planning.problem import Termination
 from uavpath_mission.planning.run import split_long_legs
