@@ -16,7 +16,8 @@ ALLOWED = {
     "safety": {"world"},  # independent of the cost kernels by design
     "scenario": {"geo", "world", "planning"},  # planner names come from the registry
     "mission": {"geo", "world"},  # never planning: it takes a path as an array
-    "cli": {"core", "geo", "world", "planning", "safety", "scenario", "mission"},
+    "link": {"mission", "geo"},  # protocol and transports: items only, never planning/world/core
+    "cli": {"core", "geo", "world", "planning", "safety", "scenario", "mission", "link"},
 }
 EXTERNAL_FORBIDDEN = {"core": {"pyproj", "pymavlink", "mavsdk"}}
 
