@@ -40,3 +40,7 @@ class PlanningError(UavpathError):
 
 class ValidationError(UavpathError):
     """The independent validator rejected a path; raised where a caller must not go on."""
+
+
+class LinkError(UavpathError):
+    """The link or the vehicle failed: no heartbeat, a refused or unverified transfer. Exit 1."""

@@ -187,6 +187,8 @@ def build_mission(path_enu, home: Home, policy: MissionPolicy, ground_m=None) ->
         items.append(dict(frame=Frame.MISSION, command=Cmd.NAV_RETURN_TO_LAUNCH))
     else:
         items.append(dict(frame=frame, command=Cmd.NAV_LOITER_UNLIM, x=gx, y=gy, z=z_of(goal)))
+    # Item 0 is the current one (MAVSDK refuses an upload unless exactly one item is; QGC does so).
+    items[0]["current"] = 1
     mission = tuple(MissionItem(seq=i, **{k: (float(v) if k == "z" else v) for k, v in d.items()})
                     for i, d in enumerate(items))
     # A quadrotor: QGC's hoverSpeed is the multicopter mission speed, so both are the cruise speed.
