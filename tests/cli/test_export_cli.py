@@ -123,3 +123,25 @@ def test_show_rejects_unknown_files(tmp_path):
     odd.write_text("<kml/>")
     rc, _, err = run("show", odd)
     assert rc == 2 and "expected .plan or .waypoints" in err
+
+
+def test_a_path_on_the_ground_needs_a_takeoff_altitude(tmp_path):
+    text = MISSIONS[0].read_text().replace("altitude_m = 10.0", "altitude_m = 0.0")
+    assert "altitude_m = 0.0" in text
+    scenario = tmp_path / "ground.toml"
+    scenario.write_text(text)
+    rc, _, err = run("plan", scenario, "--seed", 1, "--iterations", 20, "--out", tmp_path / "a")
+    assert rc == 1 and "never leaves the ground" in err and err.count("\n") == 1
+    rc, out, err = run("plan", scenario, "--seed", 1, "--iterations", 20, "--out", tmp_path / "b",
+                       "--takeoff-alt", "15", "--json")
+    assert rc == 0, err
+    plan = qgc_plan.load(tmp_path / "b" / f"{MISSIONS[0].stem}.plan")  # the file keeps its name key
+    takeoff = next(it for it in plan.mission if it.command == Cmd.NAV_TAKEOFF)
+    assert takeoff.z == 15.0
+
+
+@pytest.mark.parametrize("option, value", [("--reserve", "1.5"), ("--reserve", "x"), ("--takeoff-alt", "-3"),
+                                           ("--takeoff-alt", "nan")])
+def test_bad_export_options_are_bad_input(tmp_path, option, value):
+    rc, _, err = run("plan", MISSIONS[0], "--iterations", 5, "--out", tmp_path, option, value)
+    assert rc == 2 and option in err and err.count("\n") == 1

@@ -8,13 +8,14 @@ one we (and a vehicle) would accept.
 from __future__ import annotations
 
 import argparse
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import PlanningError
+from ..errors import InputError, PlanningError
 from ..files import write_atomic
 from ..mission import geojson, qgc_plan, wpl
 from ..mission.build import (
@@ -39,8 +40,30 @@ def add_export_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--end", choices=ENDINGS, default="land", help="how the mission ends (default land)")
     g.add_argument("--fence", action="store_true",
                    help="add a geofence: obstacle footprints excluded, bounds included (2-D: see docs)")
-    g.add_argument("--reserve", type=float, default=0.2, metavar="R",
+    g.add_argument("--reserve", type=_fraction, default=0.2, metavar="R",
                    help="share of the range kept in reserve (default 0.2)")
+    g.add_argument("--takeoff-alt", type=_altitude, metavar="M",
+                   help="take-off altitude above home (default: the first path altitude off the ground)")
+
+
+def _fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0.0 <= v < 1.0:
+        raise argparse.ArgumentTypeError(f"must be a fraction in [0, 1), got {text}")
+    return v
+
+
+def _altitude(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected metres, got {text!r}") from None
+    if not (math.isfinite(v) and 0.0 < v <= 10_000.0):
+        raise argparse.ArgumentTypeError(f"must be in (0, 10000] m above home, got {text}")
+    return v
 
 
 @dataclass(frozen=True)
@@ -57,14 +80,18 @@ def build_export(scenario: Scenario, path: np.ndarray, args: argparse.Namespace)
     ground = np.zeros(len(path))  # a 2-D world flies over flat ground at the home altitude
     if scenario.world.has_ground:
         ground = np.asarray(scenario.world.terrain.height_at(path[:, 0], path[:, 1]), dtype=float)
-    budget = mission_budget(path, op_range_m=v.op_range_m, cruise_speed_mps=v.cruise_speed_mps,
-                            climb_rate_mps=v.climb_rate_mps, descent_rate_mps=v.descent_rate_mps,
-                            end=args.end, reserve=args.reserve, ground_m=ground)
-    check_budget(budget)
     policy = MissionPolicy(firmware=Firmware(args.firmware), frame=args.frame, end=args.end,
-                           cruise_speed_mps=v.cruise_speed_mps,
+                           takeoff_alt_m=args.takeoff_alt, cruise_speed_mps=v.cruise_speed_mps,
                            acceptance_radius_m=acceptance_radius_m(v.safety_margin_m), max_leg_m=v.max_leg_m)
-    plan = build_mission(path, scenario.home, policy, ground)
+    try:
+        budget = mission_budget(path, op_range_m=v.op_range_m, cruise_speed_mps=v.cruise_speed_mps,
+                                climb_rate_mps=v.climb_rate_mps, descent_rate_mps=v.descent_rate_mps,
+                                takeoff_alt_m=args.takeoff_alt, end=args.end, reserve=args.reserve,
+                                ground_m=ground)
+        plan = build_mission(path, scenario.home, policy, ground)
+    except InputError as exc:  # the planned path, not the user's input, cannot be flown as a mission
+        raise PlanningError(f"{scenario.source}: cannot make a mission of the planned path: {exc}") from None
+    check_budget(budget)
     if args.fence:
         crossed = fence_conflicts(path, scenario.world, v.safety_margin_m)
         if crossed:

@@ -9,7 +9,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TextIO
 
-from ..errors import InputError
+from ..errors import InputError, PlanningError
 from ..files import write_atomic
 from ..planning.registry import PLANNERS
 from ..planning.run import plan
@@ -76,10 +76,16 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
     files: list[str] = []
     summary = plan_summary(scenario, result, report, runtime_s, files)
     export = None
+    export_error = None
+    summary["mission"] = None
     if report.ok and result.stuck_at is None:
         # Refuses (exit 1, with the numbers) a mission over the vehicle's range before any file.
-        export = build_export(scenario, result.path, args)
-        summary["mission"] = export_summary(export, args)
+        try:
+            export = build_export(scenario, result.path, args)
+            summary["mission"] = export_summary(export, args)
+        except PlanningError as exc:
+            export_error = str(exc)
+            summary["mission_error"] = export_error
     if args.plot is not None:
         from .plots import plan_figure  # matplotlib only when a plot is asked for
 
@@ -87,7 +93,7 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         if args.cells is not None:
             cells = decompose(scenario.world, problem.arrays, shape=args.cells, level=args.cells_level)
         files.append(str(plan_figure(args.plot, scenario, result.path, cells)))
-    if report.ok and args.out is not None:
+    if export is not None and args.out is not None:
         target = args.out / f"{scenario.name}.path.json"
         files.extend(write_export(export, args.out, scenario.name))
         files.append(str(target))
@@ -104,5 +110,8 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
     if not report.ok:
         more = f" (and {len(report.violations) - 1} more)" if len(report.violations) > 1 else ""
         stderr.write(f"error: {scenario.source}: no valid path: {report.first()}{more}\n")
+        return ExitCode.FAILED
+    if export_error is not None:
+        stderr.write(f"error: {export_error}\n")
         return ExitCode.FAILED
     return ExitCode.OK

@@ -64,6 +64,8 @@ def summary_table(s: dict[str, Any]) -> str:
     if s["stuck_at"] is not None:
         rows.append(("stuck at", "(" + ", ".join(f"{c:.2f}" for c in s["stuck_at"]) + ") in a local minimum"))
     m = s.get("mission")
+    if s.get("mission_error"):
+        rows.append(("mission", f"NOT EXPORTED: {s['mission_error']}"))
     if m is not None:
         fence = f", {m['fence_items']} fence items" if m["fence"] else ""
         rows.append(("mission", f"{m['items']} items for {m['firmware']} ({m['frame']} altitudes, ends with "

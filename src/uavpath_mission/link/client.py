@@ -1,0 +1,279 @@
+"""The ground-station side of the mission protocol as sans-IO machines (see ``link.machine``).
+
+``UploadClient`` (MISSION_COUNT, answer requests, final ACK), ``DownloadClient`` (REQUEST_LIST,
+COUNT, request items one by one, ACK), ``ClearClient`` (MISSION_CLEAR_ALL) and
+``SetCurrentClient`` (MAV_CMD_DO_SET_MISSION_CURRENT). Each is fed what arrived and the time and
+returns what to send; none raises for what the link or the vehicle does. Protocol facts:
+``../shared/reference/mavlink-missions.md`` section 3.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from ..mission.items import MissionItem
+from .machine import Outcome, Timing
+from .messages import (GCS_SYSTEM_ID, MAV_CMD_DO_SET_MISSION_CURRENT, MAV_COMP_ID_AUTOPILOT1,
+                       MAV_COMP_ID_MISSIONPLANNER, Address, CommandAck, CommandLong, Message,
+                       MissionAck, MissionClearAll, MissionCount, MissionCurrent, MissionItemInt,
+                       MissionRequest, MissionRequestInt, MissionRequestList, MissionResult,
+                       describe_result)
+
+_KIND = {0: "mission", 1: "fence", 2: "rally", 255: "mission, fence and rally"}
+# MAV_RESULT (COMMAND_ACK.result)
+MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
+                    4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
+MAV_RESULT_IN_PROGRESS = 5
+
+
+class _Client:
+    """Addressing, the retry clock and finishing, shared by the four clients."""
+
+    def __init__(self, *, own_system: int = GCS_SYSTEM_ID, own_component: int = MAV_COMP_ID_MISSIONPLANNER,
+                 target_system: int = 1, target_component: int = MAV_COMP_ID_AUTOPILOT1,
+                 mission_type: int = 0, timing: Timing = Timing()) -> None:
+        self.own_system = own_system
+        self.own_component = own_component
+        self.target_system = target_system
+        self.target_component = target_component
+        self.mission_type = mission_type
+        self.timing = timing
+        self.kind = _KIND.get(mission_type, f"mission-type-{mission_type}")
+        self.done = False
+        self.outcome: Outcome | None = None
+        self.deadline_s: float | None = None
+        self._started = False
+        self._tries = 0  # resends since the last progress
+
+    # -- the Machine contract -------------------------------------------------------------
+    def start(self, now_s: float) -> list[Message]:
+        if self._started or self.done:
+            return []
+        self._started = True
+        return self._arm(now_s, self._resend())
+
+    def receive(self, message: Message, now_s: float) -> list[Message]:
+        if self.done or not self._started or not self._for_us(message):
+            return []
+        return self._on(message, now_s)
+
+    def poll(self, now_s: float) -> list[Message]:
+        if self.done or self.deadline_s is None or now_s < self.deadline_s:
+            return []
+        if self._tries >= self.timing.retries:
+            text = (f"no answer from the vehicle after {self._tries + 1} tries "
+                    f"while waiting for {self._waiting_for()}")
+            return self._give_up(text)
+        self._tries += 1
+        self.deadline_s = now_s + self._timeout()
+        return self._resend()
+
+    # -- for subclasses -------------------------------------------------------------------
+    @property
+    def _addr(self) -> Address:
+        return Address(self.own_system, self.own_component, self.target_system, self.target_component)
+
+    def _for_us(self, message: Message) -> bool:
+        """From the target system, and addressed to us or broadcast."""
+        a = message.addr
+        return (a.src_system == self.target_system and a.target_system in (0, self.own_system)
+                and a.target_component in (0, self.own_component))
+
+    def _arm(self, now_s: float, out: list[Message]) -> list[Message]:
+        """Progress: restart the timeout and the retry count."""
+        self._tries = 0
+        self.deadline_s = now_s + self._timeout()
+        return out
+
+    def _finish(self, ok: bool, text: str, out: Sequence[Message] = (), **fields) -> list[Message]:
+        self.done = True
+        self.deadline_s = None
+        self.outcome = Outcome(ok=ok, message=text, **fields)
+        return list(out)
+
+    def _give_up(self, text: str) -> list[Message]:
+        return self._finish(False, text)
+
+    def _timeout(self) -> float:
+        return self.timing.timeout_s
+
+    def _resend(self) -> list[Message]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _waiting_for(self) -> str:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _on(self, message: Message, now_s: float) -> list[Message]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class UploadClient(_Client):
+    """Send ``items`` (seq 0..n-1, all of ``mission_type``): the vehicle pulls them one by one."""
+
+    def __init__(self, items: Sequence[MissionItem], **kw) -> None:
+        super().__init__(**kw)
+        self.items = tuple(items)
+        if not self.items:
+            raise ValueError("an empty list is not an upload: clear the vehicle's list with ClearClient")
+        for i, item in enumerate(self.items):
+            if item.seq != i:
+                raise ValueError(f"item {i} has seq {item.seq}: items must be numbered 0..{len(self.items) - 1}")
+            if item.mission_type != self.mission_type:
+                raise ValueError(f"item {i} has mission_type {item.mission_type}, the upload is of "
+                                 f"mission_type {self.mission_type}")
+        self._requested: set[int] = set()
+        self._last_requested: int | None = None
+        self._past_end = 0  # requests for seq >= count (answered with nothing)
+
+    def _name(self, seq: int) -> str:
+        return f"{self.kind} item {seq} of {len(self.items)}"
+
+    def _odd(self) -> str:
+        return f" (the vehicle also asked {self._past_end} time(s) for an item past the end)" if self._past_end else ""
+
+    def _end(self, ok: bool, text: str, **fields) -> list[Message]:
+        return self._finish(ok, text if ok else text + self._odd(), sent_items=len(self._requested), **fields)
+
+    def _on(self, m: Message, now_s: float) -> list[Message]:
+        n = len(self.items)
+        if isinstance(m, (MissionRequestInt, MissionRequest)) and m.mission_type == self.mission_type:
+            if not 0 <= m.seq < n:
+                self._past_end += 1
+                return []
+            self._requested.add(m.seq)
+            self._last_requested = m.seq
+            return self._arm(now_s, [MissionItemInt(self._addr, self.items[m.seq])])
+        if isinstance(m, MissionAck) and m.mission_type == self.mission_type:
+            if m.result == MissionResult.ACCEPTED:
+                if len(self._requested) == n:
+                    return self._end(True, f"uploaded {n} {self.kind} items", result=m.result)
+                return self._end(False, f"vehicle acked the upload after only {len(self._requested)} of "
+                                        f"{n} {self.kind} items", result=m.result)
+            if m.result == MissionResult.INVALID_SEQUENCE:
+                return []  # ArduPilot: an out-of-order item, the transfer goes on
+            where = (f"at {self._name(self._last_requested)}" if self._last_requested is not None
+                     else f"of {n} {self.kind} items before requesting any")
+            return self._end(False, f"vehicle refused the upload {where}: {describe_result(m.result)}",
+                             result=m.result)
+        return []
+
+    def _resend(self) -> list[Message]:
+        n = len(self.items)
+        if self._last_requested is None:
+            return [MissionCount(self._addr, n, self.mission_type)]
+        # Everything was asked for: the final ACK (or the last item) was lost; item n-1 makes the
+        # vehicle ack (again). Otherwise the item it asked for last may have been lost.
+        seq = n - 1 if len(self._requested) == n else self._last_requested
+        return [MissionItemInt(self._addr, self.items[seq])]
+
+    def _waiting_for(self) -> str:
+        n = len(self.items)
+        if self._last_requested is None:
+            return f"a request for the first {self.kind} item (MISSION_COUNT {n} sent)"
+        if len(self._requested) == n:
+            return f"the MISSION_ACK after all {n} {self.kind} items"
+        return f"the next request after {self._name(self._last_requested)}"
+
+    def _give_up(self, text: str) -> list[Message]:
+        cancel = MissionAck(self._addr, MissionResult.OPERATION_CANCELLED, self.mission_type)
+        self._end(False, text)
+        return [cancel]
+
+
+class DownloadClient(_Client):
+    """Read the vehicle's list of ``mission_type``: the received items are ``outcome.items``."""
+
+    def __init__(self, **kw) -> None:
+        super().__init__(**kw)
+        self._count: int | None = None
+        self._items: list[MissionItem] = []
+
+    def _timeout(self) -> float:
+        return self.timing.timeout_s if self._count is None else self.timing.item_timeout_s
+
+    def _ack(self, result: int) -> MissionAck:
+        return MissionAck(self._addr, result, self.mission_type)
+
+    def _on(self, m: Message, now_s: float) -> list[Message]:
+        mt = self.mission_type
+        if isinstance(m, MissionCount) and m.mission_type == mt and self._count is None:
+            self._count = m.count
+            if m.count == 0:
+                return self._finish(True, f"the vehicle has no {self.kind} items", [self._ack(MissionResult.ACCEPTED)],
+                                    items=(), result=MissionResult.ACCEPTED)
+            return self._arm(now_s, self._resend())
+        if (isinstance(m, MissionItemInt) and self._count is not None and m.item.mission_type == mt
+                and m.item.seq == len(self._items)):
+            self._items.append(m.item)
+            if len(self._items) == self._count:
+                return self._finish(True, f"downloaded {self._count} {self.kind} items",
+                                    [self._ack(MissionResult.ACCEPTED)], items=tuple(self._items),
+                                    result=MissionResult.ACCEPTED)
+            return self._arm(now_s, self._resend())
+        if isinstance(m, MissionAck) and m.mission_type == mt and m.result != MissionResult.ACCEPTED:
+            return self._finish(False, f"vehicle ended the download while we waited for {self._waiting_for()}: "
+                                       f"{describe_result(m.result)}", result=m.result)
+        return []
+
+    def _resend(self) -> list[Message]:
+        if self._count is None:
+            return [MissionRequestList(self._addr, self.mission_type)]
+        return [MissionRequestInt(self._addr, len(self._items), self.mission_type)]
+
+    def _waiting_for(self) -> str:
+        if self._count is None:
+            return f"MISSION_COUNT (the number of {self.kind} items)"
+        return f"{self.kind} item {len(self._items)} of {self._count}"
+
+    def _give_up(self, text: str) -> list[Message]:
+        out = [self._ack(MissionResult.OPERATION_CANCELLED)] if self._count is not None else []
+        return self._finish(False, text, out)
+
+
+class ClearClient(_Client):
+    """Delete the vehicle's list of ``mission_type`` (255: all three)."""
+
+    def _on(self, m: Message, now_s: float) -> list[Message]:
+        if not isinstance(m, MissionAck) or (self.mission_type != 255 and m.mission_type != self.mission_type):
+            return []
+        if m.result == MissionResult.ACCEPTED:
+            return self._finish(True, f"cleared the vehicle's {self.kind} items", result=m.result)
+        if m.result == MissionResult.INVALID_SEQUENCE:
+            return []  # a stray ack of an item transfer, not an answer to a clear
+        return self._finish(False, f"vehicle refused to clear its {self.kind} items: {describe_result(m.result)}",
+                            result=m.result)
+
+    def _resend(self) -> list[Message]:
+        return [MissionClearAll(self._addr, self.mission_type)]
+
+    def _waiting_for(self) -> str:
+        return "the MISSION_ACK to MISSION_CLEAR_ALL"
+
+
+class SetCurrentClient(_Client):
+    """Make mission item ``seq`` the current one (-1: keep it, only resets with the command's rules)."""
+
+    def __init__(self, seq: int, **kw) -> None:
+        super().__init__(**kw)
+        if seq < -1:
+            raise ValueError(f"seq must be >= 0 (or -1 for 'keep the current item'), not {seq}")
+        self.seq = seq
+
+    def _on(self, m: Message, now_s: float) -> list[Message]:
+        if isinstance(m, CommandAck) and m.command == MAV_CMD_DO_SET_MISSION_CURRENT:
+            if m.result == 0:
+                return self._finish(True, f"mission item {self.seq} is now current")
+            if m.result == MAV_RESULT_IN_PROGRESS:
+                return self._arm(now_s, [])
+            name = MAV_RESULT_NAMES.get(m.result, f"unknown MAV_RESULT {m.result}")
+            return self._finish(False, f"vehicle refused to make mission item {self.seq} current: {name}")
+        if isinstance(m, MissionCurrent) and self.seq >= 0 and m.seq == self.seq:
+            return self._finish(True, f"mission item {self.seq} is now current (MISSION_CURRENT)")
+        return []
+
+    def _resend(self) -> list[Message]:
+        params = (float(self.seq), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return [CommandLong(self._addr, MAV_CMD_DO_SET_MISSION_CURRENT, params, confirmation=min(self._tries, 255))]
+
+    def _waiting_for(self) -> str:
+        return f"COMMAND_ACK or MISSION_CURRENT {self.seq} after DO_SET_MISSION_CURRENT"

@@ -1,0 +1,81 @@
+"""Runs a sans-IO machine (``link.machine``) on a transport: the only place with a clock and a loop."""
+
+from __future__ import annotations
+
+import time
+from typing import Callable, Protocol
+
+from ..errors import UavpathError
+from .machine import Machine, Outcome
+from .messages import MAV_TYPE_GCS, Heartbeat, Message
+
+HEARTBEAT_PERIOD_S = 1.0  # a ground station's heartbeat rate (MAVLink: 1 Hz)
+MAX_WAIT_S = 0.1  # longest single receive, so heartbeats and deadlines are never late by more
+
+
+class Transport(Protocol):
+    def send(self, msg: Message) -> None: ...
+
+    def recv(self, timeout_s: float) -> Message | None: ...
+
+
+def run(machine: Machine, transport: Transport, *, clock: Callable[[], float] = time.monotonic,
+        deadline_s: float, heartbeat: Heartbeat | None = None,
+        on_progress: Callable[[Machine], None] | None = None) -> Outcome:
+    """Drive ``machine`` until it is done or ``deadline_s`` seconds (from now) have passed.
+
+    Everything the machine returns is sent. ``poll`` is called once ``machine.deadline_s`` has
+    passed; ``heartbeat`` (our ground-station HEARTBEAT) goes out at once and then every second;
+    ``on_progress(machine)`` is called after every ``receive`` and ``poll``.
+    """
+    start = clock()
+    end = start + deadline_s
+    next_heartbeat = start
+    _send_all(transport, machine.start(start))
+    while not machine.done:
+        now = clock()
+        if heartbeat is not None and now >= next_heartbeat:
+            transport.send(heartbeat)
+            next_heartbeat = now + HEARTBEAT_PERIOD_S
+        if now >= end:
+            return Outcome(ok=False, message=f"gave up after {now - start:.1f} s (no answer in time)")
+        due = machine.deadline_s
+        if due is not None and now >= due:
+            _send_all(transport, machine.poll(now))
+            if on_progress is not None:
+                on_progress(machine)
+            continue
+        wait = min(MAX_WAIT_S, end - now)
+        if due is not None:
+            wait = min(wait, due - now)
+        if heartbeat is not None:
+            wait = min(wait, next_heartbeat - now)
+        msg = transport.recv(max(0.0, wait))
+        if msg is not None:
+            _send_all(transport, machine.receive(msg, clock()))
+            if on_progress is not None:
+                on_progress(machine)
+    return machine.outcome or Outcome(ok=False, message="the transfer ended without an outcome")
+
+
+def wait_for_vehicle(transport: Transport, *, timeout_s: float, clock: Callable[[], float] = time.monotonic,
+                     heartbeat: Heartbeat | None) -> Heartbeat:
+    """The first HEARTBEAT from something that is not a ground station; ours goes out at 1 Hz."""
+    start = clock()
+    next_heartbeat = start
+    while True:
+        now = clock()
+        if now - start >= timeout_s:
+            name = getattr(transport, "name", "the link")
+            raise UavpathError(f"no heartbeat from a vehicle on {name} within {timeout_s:g} s")
+        if heartbeat is not None and now >= next_heartbeat:
+            transport.send(heartbeat)
+            next_heartbeat = now + HEARTBEAT_PERIOD_S
+        msg = transport.recv(max(0.0, min(MAX_WAIT_S, start + timeout_s - now)))
+        if isinstance(msg, Heartbeat) and msg.mav_type != MAV_TYPE_GCS:
+            return msg
+
+
+def _send_all(transport: Transport, out: list[Message]) -> None:
+    for msg in out:
+        transport.send(msg)
