@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from uavpath_mission.errors import InputError, UavpathError
+from uavpath_mission.errors import InputError, LinkError
 from uavpath_mission.link import messages as m
 from uavpath_mission.link.connections import parse_connection, to_mavsdk_url
 from uavpath_mission.link.driver import run, wait_for_vehicle
@@ -95,7 +95,7 @@ def test_signing_key_hex_or_passphrase():
     assert signing_key(hexkey.upper()) == bytes.fromhex(hexkey)
     assert signing_key("correct horse") == hashlib.sha256(b"correct horse").digest()
     assert signing_key(hexkey[:-1]) == hashlib.sha256(hexkey[:-1].encode()).digest()  # 63 digits: a passphrase
-    assert signing_key("pässwort") == hashlib.sha256("pässwort".encode("utf-8")).digest()
+    assert signing_key("pässwort") == hashlib.sha256("pässwort".encode()).digest()
     assert all(len(signing_key(t)) == 32 for t in ("x", hexkey))
     with pytest.raises(InputError):
         signing_key("")
@@ -237,12 +237,10 @@ def test_signed_receiver_rejects_unsigned_and_wrongly_signed(pair):
 
 
 def test_open_errors_name_the_connection():
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        with pytest.raises(UavpathError, match="cannot open connection '/dev/no-such-tty,57600'"):
-            PymavlinkTransport.open(parse_connection("/dev/no-such-tty,57600"), signing_key=None)
-        with pytest.raises(UavpathError, match="cannot open connection 'udpin:192.0.2.1:14550'"):
-            PymavlinkTransport.open(parse_connection("udpin:192.0.2.1:14550"), signing_key=None)
+    with pytest.raises(LinkError, match="cannot open connection '/dev/no-such-tty,57600'"):
+        PymavlinkTransport.open(parse_connection("/dev/no-such-tty,57600"), signing_key=None)
+    with pytest.raises(LinkError, match="cannot open connection 'udpin:192.0.2.1:14550'"):  # not our address
+        PymavlinkTransport.open(parse_connection("udpin:192.0.2.1:14550"), signing_key=None)
 
 
 # --- MAVSDK as the vehicle ------------------------------------------------------------------------
@@ -259,15 +257,16 @@ def test_wait_for_vehicle_sees_a_mavsdk_autopilot():
     finally:
         ap.destroy()
         ours.close()
-    assert hb.mav_type != 6 and hb.addr.src_component == 1
-    print("MAVSDK HEARTBEAT", hb)
+    # MAVSDK's AUTOPILOT configuration says MAV_TYPE_GENERIC (0) and MAV_AUTOPILOT_GENERIC (0), from 1/1.
+    assert (hb.mav_type, hb.autopilot) == (0, m.Autopilot.GENERIC)
+    assert (hb.addr.src_system, hb.addr.src_component) == (1, 1)
 
 
 def test_wait_for_vehicle_gives_up_naming_the_link():
     port = free_udp_port()
     ours = PymavlinkTransport.open(parse_connection(f"udpin:127.0.0.1:{port}"), signing_key=None)
     try:
-        with pytest.raises(UavpathError, match=f"no heartbeat from a vehicle on udpin:127.0.0.1:{port} within 0.3 s"):
+        with pytest.raises(LinkError, match=f"no heartbeat from a vehicle on udpin:127.0.0.1:{port} within 0.3 s"):
             wait_for_vehicle(ours, timeout_s=0.3, heartbeat=GCS_HEARTBEAT)
     finally:
         ours.close()

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import time
-from typing import Callable, Protocol
+from collections.abc import Callable
+from typing import Protocol
 
-from ..errors import UavpathError
+from ..errors import LinkError
 from .machine import Machine, Outcome
 from .messages import MAV_TYPE_GCS, Heartbeat, Message
 
@@ -67,7 +68,7 @@ def wait_for_vehicle(transport: Transport, *, timeout_s: float, clock: Callable[
         now = clock()
         if now - start >= timeout_s:
             name = getattr(transport, "name", "the link")
-            raise UavpathError(f"no heartbeat from a vehicle on {name} within {timeout_s:g} s")
+            raise LinkError(f"no heartbeat from a vehicle on {name} within {timeout_s:g} s")
         if heartbeat is not None and now >= next_heartbeat:
             transport.send(heartbeat)
             next_heartbeat = now + HEARTBEAT_PERIOD_S

@@ -7,12 +7,12 @@ import time
 
 os.environ["MAVLINK20"] = "1"  # before pymavlink is imported: mission_type needs MAVLink 2
 
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil
 
-from ..errors import UavpathError  # noqa: E402
-from ..mission.items import MissionItem  # noqa: E402
-from . import messages as m  # noqa: E402
-from .connections import Connection  # noqa: E402
+from ..errors import LinkError
+from ..mission.items import MissionItem
+from . import messages as m
+from .connections import Connection
 
 
 class PymavlinkTransport:
@@ -30,15 +30,18 @@ class PymavlinkTransport:
         try:
             link = mavutil.mavlink_connection(conn.url, baud=conn.baud or 57600, source_system=system_id,
                                               source_component=component_id, dialect="common")
-        except Exception as exc:  # OSError, serial.SerialException, ValueError: all "cannot open"
-            raise UavpathError(f"cannot open connection {name!r}: {exc}") from None
+        except (OSError, ValueError) as exc:  # port in use, no such device/address (SerialException is an OSError)
+            raise LinkError(f"cannot open connection {name!r}: {exc}") from None
+        except ImportError:  # pymavlink opens serial ports with pyserial, an optional dependency
+            raise LinkError(f"cannot open connection {name!r}: serial links need pyserial "
+                            "(pip install pyserial)") from None
         if not link.mavlink20():
             link.close()
-            raise UavpathError(f"connection {name!r}: pymavlink did not switch to MAVLink 2")
+            raise LinkError(f"connection {name!r}: pymavlink did not switch to MAVLink 2")
         if signing_key is not None:
             if len(signing_key) != 32:
                 link.close()
-                raise UavpathError(f"connection {name!r}: a signing key has 32 bytes, not {len(signing_key)}")
+                raise LinkError(f"connection {name!r}: a signing key has 32 bytes, not {len(signing_key)}")
             link.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=None)
         return cls(link, name)
 
