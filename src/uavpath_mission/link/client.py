@@ -9,15 +9,30 @@ returns what to send; none raises for what the link or the vehicle does. Protoco
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from ..mission.items import MissionItem
 from .machine import Outcome, Timing
-from .messages import (GCS_SYSTEM_ID, MAV_CMD_DO_SET_MISSION_CURRENT, MAV_COMP_ID_AUTOPILOT1,
-                       MAV_COMP_ID_MISSIONPLANNER, Address, CommandAck, CommandLong, Message,
-                       MissionAck, MissionClearAll, MissionCount, MissionCurrent, MissionItemInt,
-                       MissionRequest, MissionRequestInt, MissionRequestList, MissionResult,
-                       describe_result)
+from .messages import (
+    GCS_SYSTEM_ID,
+    MAV_CMD_DO_SET_MISSION_CURRENT,
+    MAV_COMP_ID_AUTOPILOT1,
+    MAV_COMP_ID_MISSIONPLANNER,
+    Address,
+    CommandAck,
+    CommandLong,
+    Message,
+    MissionAck,
+    MissionClearAll,
+    MissionCount,
+    MissionCurrent,
+    MissionItemInt,
+    MissionRequest,
+    MissionRequestInt,
+    MissionRequestList,
+    MissionResult,
+    describe_result,
+)
 
 _KIND = {0: "mission", 1: "fence", 2: "rally", 255: "mission, fence and rally"}
 # MAV_RESULT (COMMAND_ACK.result)
@@ -31,13 +46,13 @@ class _Client:
 
     def __init__(self, *, own_system: int = GCS_SYSTEM_ID, own_component: int = MAV_COMP_ID_MISSIONPLANNER,
                  target_system: int = 1, target_component: int = MAV_COMP_ID_AUTOPILOT1,
-                 mission_type: int = 0, timing: Timing = Timing()) -> None:
+                 mission_type: int = 0, timing: Timing | None = None) -> None:
         self.own_system = own_system
         self.own_component = own_component
         self.target_system = target_system
         self.target_component = target_component
         self.mission_type = mission_type
-        self.timing = timing
+        self.timing = timing or Timing()
         self.kind = _KIND.get(mission_type, f"mission-type-{mission_type}")
         self.done = False
         self.outcome: Outcome | None = None

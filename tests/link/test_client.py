@@ -1,0 +1,482 @@
+"""The GCS mission clients against a scripted vehicle over a lossy in-memory link, in fake time."""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import random
+
+import pytest
+
+from uavpath_mission.link.client import ClearClient, DownloadClient, SetCurrentClient, UploadClient
+from uavpath_mission.link.machine import Timing
+from uavpath_mission.link.messages import (
+    Address,
+    CommandAck,
+    CommandLong,
+    MissionAck,
+    MissionClearAll,
+    MissionCount,
+    MissionCurrent,
+    MissionItemInt,
+    MissionRequest,
+    MissionRequestInt,
+    MissionRequestList,
+    MissionResult,
+)
+from uavpath_mission.mission.items import MissionItem
+
+R = MissionResult
+GCS = (255, 190)
+VEH = (1, 1)
+
+
+def make_items(n: int, mission_type: int = 0) -> list[MissionItem]:
+    command = {0: 16, 1: 5001, 2: 5100}[mission_type]
+    return [MissionItem(seq=i, frame=6, command=command, param1=float(i % 3), param4=math.nan if i % 2 else 0.0,
+                        x=473_977_000 + 37 * i, y=85_455_000 - 11 * i, z=30.0 + 0.5 * i,
+                        current=int(i == 0), mission_type=mission_type) for i in range(n)]
+
+
+def same_list(a, b) -> bool:
+    return len(a) == len(b) and all(x.same_as(y) for x, y in zip(a, b))
+
+
+class FakeVehicle:
+    """A scripted autopilot: ArduPilot-like (item by item, INVALID_SEQUENCE acks) or PX4-like (atomic)."""
+
+    def __init__(self, *, sysid=1, legacy=False, atomic=False, refuse_at=None, early_ack_after=None,
+                 silent=False, refuse_clear=None, command_result=None, ack_commands=True, stored=None,
+                 retry_s=1.0, give_up_s=8.0):
+        self.sysid, self.legacy, self.atomic = sysid, legacy, atomic
+        self.refuse_at, self.early_ack_after, self.silent = refuse_at, early_ack_after, silent
+        self.refuse_clear, self.command_result, self.ack_commands = refuse_clear, command_result, ack_commands
+        self.retry_s, self.give_up_s = retry_s, give_up_s
+        self.store = {0: [], 1: [], 2: []}
+        self.store.update({k: list(v) for k, v in (stored or {}).items()})
+        self.rx = None  # the upload being received
+        self.completed = None  # (mission_type, count) of the last finished upload
+        self.current = 0
+
+    @property
+    def deadline_s(self):
+        return self.rx["deadline"] if self.rx else None
+
+    def _to(self, m):
+        return Address(self.sysid, 1, m.addr.src_system, m.addr.src_component)
+
+    def _request(self):
+        cls = MissionRequest if self.legacy else MissionRequestInt
+        return cls(self.rx["reply"], self.rx["next"], self.rx["mt"])
+
+    def receive(self, m, now):
+        if self.silent or m.addr.target_system not in (0, self.sysid):
+            return []
+        to = self._to(m)
+        if isinstance(m, MissionCount):
+            if self.rx is None:
+                self.rx = {"mt": m.mission_type, "count": m.count, "next": 0, "buf": [], "reply": to, "last": now}
+                if not self.atomic:
+                    self.store[m.mission_type] = self.store[m.mission_type][:m.count]
+            self.rx["deadline"] = now + self.retry_s
+            return [self._request()]
+        if isinstance(m, MissionItemInt):
+            return self._item(m.item, to, now)
+        if isinstance(m, MissionAck):
+            self.rx = None
+            return []
+        if isinstance(m, MissionRequestList):
+            return [MissionCount(to, len(self.store[m.mission_type]), m.mission_type)]
+        if isinstance(m, MissionRequestInt):
+            items = self.store[m.mission_type]
+            return [MissionItemInt(to, items[m.seq])] if 0 <= m.seq < len(items) else [MissionAck(to, R.ERROR, m.mission_type)]
+        if isinstance(m, MissionClearAll):
+            if self.refuse_clear is not None:
+                return [MissionAck(to, self.refuse_clear, m.mission_type)]
+            for mt in (self.store if m.mission_type == 255 else [m.mission_type]):
+                self.store[mt] = []
+            return [MissionAck(to, R.ACCEPTED, m.mission_type)]
+        if isinstance(m, CommandLong) and m.command == 224:
+            seq = int(m.params[0])
+            if self.command_result is not None:
+                return [CommandAck(to, 224, self.command_result)]
+            if not 0 <= seq < len(self.store[0]):
+                return [CommandAck(to, 224, 4)]
+            self.current = seq
+            out = [CommandAck(to, 224, 0)] if self.ack_commands else []
+            return out + [MissionCurrent(Address(self.sysid, 1), seq, len(self.store[0]))]
+        return []
+
+    def _item(self, item, to, now):
+        mt = item.mission_type
+        rx = self.rx
+        if rx is None or rx["mt"] != mt:
+            if self.completed == (mt, item.seq + 1):  # the last item again: the ACK was lost (PX4 re-acks)
+                return [MissionAck(to, R.ACCEPTED, mt)]
+            return []
+        if item.seq != rx["next"]:
+            return [] if self.atomic else [MissionAck(to, R.INVALID_SEQUENCE, mt)]
+        if self.refuse_at is not None and item.seq == self.refuse_at[0]:
+            self.rx = None
+            return [MissionAck(to, self.refuse_at[1], mt)]
+        if self.atomic:
+            rx["buf"].append(item)
+        elif item.seq < len(self.store[mt]):
+            self.store[mt][item.seq] = item
+        else:
+            self.store[mt].append(item)
+        rx["next"] += 1
+        rx["last"], rx["deadline"] = now, now + self.retry_s
+        if self.early_ack_after == rx["next"]:
+            self.rx = None
+            return [MissionAck(to, R.ACCEPTED, mt)]
+        if rx["next"] == rx["count"]:
+            if self.atomic:
+                self.store[mt] = rx["buf"]
+            self.rx, self.completed = None, (mt, rx["count"])
+            return [MissionAck(to, R.ACCEPTED, mt)]
+        return [self._request()]
+
+    def poll(self, now):
+        rx = self.rx
+        if rx is None or now < rx["deadline"]:
+            return []
+        if now - rx["last"] >= self.give_up_s:
+            self.rx = None
+            return [MissionAck(rx["reply"], R.OPERATION_CANCELLED, rx["mt"])]
+        rx["deadline"] = now + self.retry_s
+        return [self._request()]
+
+
+class Loopback:
+    """Both directions of a link: drops, duplicates, and delivers after a jittered delay (so reorders)."""
+
+    def __init__(self, rng=None, loss=0.0, dup=0.0, delay=(0.01, 0.01)):
+        self.rng, self.loss, self.dup, self.delay = rng, loss, dup, delay
+        self.queue, self.counter = [], itertools.count()
+
+    def send(self, messages, to, now):
+        for m in messages:
+            copies = 2 if self.rng and self.rng.random() < self.dup else 1
+            for _ in range(copies):
+                if self.rng and self.rng.random() < self.loss:
+                    continue
+                t = now + (self.rng.uniform(*self.delay) if self.rng else self.delay[0])
+                heapq.heappush(self.queue, (t, next(self.counter), to, m))
+
+    def next_time(self):
+        return self.queue[0][0] if self.queue else None
+
+    def due(self, now):
+        while self.queue and self.queue[0][0] <= now:
+            _, _, to, m = heapq.heappop(self.queue)
+            yield to, m
+
+
+def run(client, vehicle, link=None, t_max=2000.0):
+    """Advance fake time to the next deadline or delivery until the client is done; return the time."""
+    link = link or Loopback()
+    now = 0.0
+    link.send(client.start(now), "vehicle", now)
+    for _ in range(1_000_000):
+        if client.done:
+            return now
+        times = [t for t in (client.deadline_s, vehicle.deadline_s, link.next_time()) if t is not None]
+        assert times, "stalled: nobody waits for anything and the client is not done"
+        now = max(now, min(times))
+        assert now <= t_max, f"not done after {t_max} s of fake time"
+        for to, m in link.due(now):
+            if to == "vehicle":
+                link.send(vehicle.receive(m, now), "gcs", now)
+            else:
+                link.send(client.receive(m, now), "vehicle", now)
+        if client.deadline_s is not None and now >= client.deadline_s:
+            link.send(client.poll(now), "vehicle", now)
+        if vehicle.deadline_s is not None and now >= vehicle.deadline_s:
+            link.send(vehicle.poll(now), "gcs", now)
+    raise AssertionError("too many steps")
+
+
+def upload(items, vehicle, link=None, mission_type=0, timing=None, t_max=2000.0):
+    client = UploadClient(items, mission_type=mission_type, timing=timing)
+    return client, run(client, vehicle, link, t_max)
+
+
+def download(vehicle, link=None, mission_type=0, timing=None, t_max=2000.0):
+    client = DownloadClient(mission_type=mission_type, timing=timing)
+    return client, run(client, vehicle, link, t_max)
+
+
+# -- clean transfers ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("n", [1, 10, 300])
+@pytest.mark.parametrize("legacy", [False, True])
+@pytest.mark.parametrize("atomic", [False, True])
+def test_clean_upload(n, legacy, atomic):
+    items = make_items(n)
+    vehicle = FakeVehicle(legacy=legacy, atomic=atomic)
+    client, _ = upload(items, vehicle)
+    assert client.outcome.ok, client.outcome.message
+    assert client.outcome.message == f"uploaded {n} mission items"
+    assert client.outcome.sent_items == n and client.outcome.result == 0
+    assert same_list(vehicle.store[0], items)
+
+
+@pytest.mark.parametrize("n", [0, 1, 10, 300])
+def test_clean_download(n):
+    items = make_items(n)
+    client, _ = download(FakeVehicle(stored={0: items}))
+    assert client.outcome.ok, client.outcome.message
+    assert client.outcome.items == tuple(items)
+
+
+@pytest.mark.parametrize("mission_type", [1, 2])
+def test_fence_and_rally_round_trip(mission_type):
+    items = make_items(7, mission_type)
+    vehicle = FakeVehicle(stored={0: make_items(3)})
+    client, _ = upload(items, vehicle, mission_type=mission_type)
+    assert client.outcome.ok and client.outcome.message == f"uploaded 7 {'fence' if mission_type == 1 else 'rally'} items"
+    assert len(vehicle.store[0]) == 3  # the mission is untouched
+    back, _ = download(vehicle, mission_type=mission_type)
+    assert back.outcome.ok and same_list(back.outcome.items, items)
+    assert all(i.mission_type == mission_type for i in back.outcome.items)
+
+
+def test_constructor_checks():
+    with pytest.raises(ValueError, match="empty"):
+        UploadClient([])
+    with pytest.raises(ValueError, match="seq"):
+        UploadClient([make_items(2)[1]])
+    with pytest.raises(ValueError, match="mission_type"):
+        UploadClient(make_items(2), mission_type=1)
+    with pytest.raises(ValueError):
+        SetCurrentClient(-2)
+
+
+# -- the upload, message by message --------------------------------------------------------------
+
+def vmsg(cls, *args, src=1, target=255, **kw):
+    return cls(Address(src, 1, target, 190), *args, **kw)
+
+
+def test_upload_answers_out_of_order_and_repeated_requests():
+    items = make_items(3)
+    client = UploadClient(items)
+    (count,) = client.start(0.0)
+    assert isinstance(count, MissionCount) and count.count == 3 and count.addr == Address(255, 190, 1, 1)
+    for i, seq in enumerate([1, 0, 0, 2, 1, 2]):
+        cls = MissionRequest if i % 2 else MissionRequestInt
+        (reply,) = client.receive(vmsg(cls, seq), 0.1 * i)
+        assert isinstance(reply, MissionItemInt) and reply.item == items[seq]
+        assert reply.addr.target_system == 1 and reply.addr.target_component == 1
+    assert client.receive(vmsg(MissionRequestInt, 3), 1.0) == []  # past the end: nothing
+    assert not client.done
+    assert client.receive(vmsg(MissionAck, R.INVALID_SEQUENCE), 1.0) == [] and not client.done
+    client.receive(vmsg(MissionAck, R.ACCEPTED), 1.1)
+    assert client.outcome.ok and client.outcome.sent_items == 3
+
+
+def test_upload_ignores_other_systems_and_other_mission_types():
+    client = UploadClient(make_items(2))
+    client.start(0.0)
+    for m in [vmsg(MissionRequestInt, 0, src=2), vmsg(MissionAck, R.ERROR, src=2), vmsg(MissionAck, R.ERROR, target=254),
+              vmsg(MissionRequestInt, 0, mission_type=1), vmsg(MissionAck, R.ERROR, mission_type=2)]:
+        assert client.receive(m, 0.1) == []
+    assert not client.done and client.deadline_s == pytest.approx(1.5)
+
+
+@pytest.mark.parametrize("atomic", [False, True])
+def test_early_ack_is_never_success(atomic):
+    client, _ = upload(make_items(10), FakeVehicle(early_ack_after=4, atomic=atomic))
+    assert not client.outcome.ok
+    assert client.outcome.message == "vehicle acked the upload after only 4 of 10 mission items"
+    assert client.outcome.sent_items == 4
+
+
+def test_early_ack_before_any_request():
+    client = UploadClient(make_items(3))
+    client.start(0.0)
+    client.receive(vmsg(MissionAck, R.ACCEPTED), 0.1)
+    assert not client.outcome.ok and "only 0 of 3" in client.outcome.message
+
+
+@pytest.mark.parametrize("legacy", [False, True])
+def test_nack_names_the_item_and_the_reason(legacy):
+    client, _ = upload(make_items(12), FakeVehicle(refuse_at=(7, R.INVALID_PARAM7), legacy=legacy))
+    assert not client.outcome.ok and client.outcome.result == R.INVALID_PARAM7
+    assert client.outcome.message == ("vehicle refused the upload at mission item 7 of 12: "
+                                      "INVALID_PARAM7 (z (param7, altitude) is invalid)")
+
+
+def test_nack_of_the_count():
+    client = UploadClient(make_items(3))
+    client.start(0.0)
+    client.receive(vmsg(MissionAck, R.NO_SPACE), 0.1)
+    assert not client.outcome.ok and "before requesting any" in client.outcome.message and "NO_SPACE" in client.outcome.message
+
+
+def test_silence_fails_after_retries_in_exact_fake_time():
+    timing = Timing(timeout_s=1.5, retries=5)
+    client, t = upload(make_items(5), FakeVehicle(silent=True), timing=timing)
+    assert not client.outcome.ok and t == pytest.approx(6 * 1.5)
+    assert client.outcome.message.startswith("no answer from the vehicle after 6 tries while waiting for a request")
+    client, t = download(FakeVehicle(silent=True), timing=Timing(timeout_s=0.5, retries=3))
+    assert not client.outcome.ok and t == pytest.approx(4 * 0.5) and "MISSION_COUNT" in client.outcome.message
+
+
+def test_upload_resends_count_then_the_last_item():
+    client = UploadClient(make_items(3), timing=Timing(timeout_s=1.0, retries=2))
+    client.start(0.0)
+    assert client.poll(0.5) == []  # before the deadline
+    assert isinstance(client.poll(1.0)[0], MissionCount)
+    client.receive(vmsg(MissionRequestInt, 1), 1.5)
+    (again,) = client.poll(2.5)
+    assert isinstance(again, MissionItemInt) and again.item.seq == 1
+    client.poll(3.5)
+    (cancel,) = client.poll(4.5)
+    assert isinstance(cancel, MissionAck) and cancel.result == R.OPERATION_CANCELLED
+    assert not client.outcome.ok and "after mission item 1 of 3" in client.outcome.message
+    assert client.outcome.sent_items == 1
+
+
+def test_download_stops_when_the_vehicle_goes_quiet_and_cancels():
+    client = DownloadClient(timing=Timing(item_timeout_s=0.25, retries=2))
+    client.start(0.0)
+    (req,) = client.receive(vmsg(MissionCount, 3), 0.1)
+    assert isinstance(req, MissionRequestInt) and req.seq == 0
+    client.receive(vmsg(MissionItemInt, make_items(3)[0]), 0.2)
+    client.receive(vmsg(MissionItemInt, make_items(3)[2]), 0.2)  # out of order: ignored
+    assert [m.seq for m in client.poll(0.45)] == [1]
+    client.poll(0.70)
+    (cancel,) = client.poll(0.95)
+    assert isinstance(cancel, MissionAck) and cancel.result == R.OPERATION_CANCELLED
+    assert client.outcome.message == "no answer from the vehicle after 3 tries while waiting for mission item 1 of 3"
+
+
+def test_download_error_ack_and_other_systems():
+    client = DownloadClient()
+    client.start(0.0)
+    assert client.receive(vmsg(MissionCount, 99, src=2), 0.1) == []
+    assert client.receive(vmsg(MissionCount, 99, mission_type=1), 0.1) == []
+    client.receive(vmsg(MissionCount, 2), 0.1)
+    client.receive(vmsg(MissionAck, R.DENIED), 0.2)
+    assert not client.outcome.ok and "mission item 0 of 2" in client.outcome.message and "DENIED" in client.outcome.message
+
+
+def test_impostor_on_the_link_is_ignored():
+    items = make_items(10)
+    vehicle = FakeVehicle()
+    link = Loopback()
+    for t, m in [(0.005, vmsg(MissionAck, R.ACCEPTED, src=2)), (0.02, vmsg(MissionRequestInt, 20, src=2)),
+                 (0.03, vmsg(MissionAck, R.ERROR, src=1, target=254)), (0.04, vmsg(MissionAck, R.DENIED, src=2))]:
+        heapq.heappush(link.queue, (t, next(link.counter), "gcs", m))
+    client, _ = upload(items, vehicle, link)
+    assert client.outcome.ok and same_list(vehicle.store[0], items)
+    # and the vehicle of system 2 never hears us
+    other = FakeVehicle(sysid=2)
+    client, _ = upload(items, other, timing=Timing(timeout_s=0.1, retries=1))
+    assert not client.outcome.ok and other.store[0] == []
+
+
+# -- lossy links ---------------------------------------------------------------------------------
+
+def lossy(seed, loss, dup=0.1):
+    return Loopback(random.Random(seed), loss=loss, dup=dup, delay=(0.005, 0.08))
+
+
+@pytest.mark.parametrize("seed", range(50))
+def test_upload_and_download_survive_20_percent_loss(seed):
+    items = make_items(10)
+    rng = random.Random(1000 + seed)
+    vehicle = FakeVehicle(legacy=rng.random() < 0.5, atomic=rng.random() < 0.5,
+                          stored={0: make_items(4)})
+    client, _ = upload(items, vehicle, lossy(seed, 0.2))
+    assert client.outcome.ok, client.outcome.message
+    assert same_list(vehicle.store[0], items)
+    back, _ = download(vehicle, lossy(seed + 500, 0.2))
+    assert back.outcome.ok, back.outcome.message
+    assert same_list(back.outcome.items, items)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_70_percent_loss_ends_and_never_lies(seed):
+    items = make_items(8)
+    old = make_items(3)
+    vehicle = FakeVehicle(atomic=seed % 2 == 0, legacy=seed % 3 == 0, stored={0: old})
+    client, t = upload(items, vehicle, lossy(seed, 0.7), t_max=600.0)
+    assert client.done and t <= 600.0
+    if client.outcome.ok:
+        assert same_list(vehicle.store[0], items)
+    elif vehicle.atomic:
+        assert vehicle.store[0] in (old, items)  # PX4 swaps all or nothing
+    stored = list(vehicle.store[0])
+    back, t = download(vehicle, lossy(seed + 77, 0.7), t_max=600.0)
+    assert back.done
+    if back.outcome.ok:
+        assert back.outcome.items == tuple(stored)
+    else:
+        assert back.outcome.items is None
+
+
+# -- clear and set current -----------------------------------------------------------------------
+
+def test_clear():
+    vehicle = FakeVehicle(stored={0: make_items(5), 1: make_items(2, 1)})
+    client = ClearClient()
+    run(client, vehicle)
+    assert client.outcome.ok and vehicle.store[0] == [] and len(vehicle.store[1]) == 2
+    client = ClearClient(mission_type=255)
+    run(client, vehicle)
+    assert client.outcome.ok and vehicle.store[1] == []
+
+
+def test_clear_refused_and_timeout():
+    client = ClearClient()
+    run(client, FakeVehicle(refuse_clear=R.ERROR))
+    assert not client.outcome.ok and client.outcome.message == \
+        "vehicle refused to clear its mission items: ERROR (generic error)"
+    client = ClearClient(timing=Timing(timeout_s=1.0, retries=2))
+    t = run(client, FakeVehicle(silent=True))
+    assert not client.outcome.ok and t == pytest.approx(3.0) and "MISSION_CLEAR_ALL" in client.outcome.message
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_clear_over_a_lossy_link(seed):
+    vehicle = FakeVehicle(stored={0: make_items(5)})
+    client = ClearClient()
+    run(client, vehicle, lossy(seed, 0.3))
+    assert client.outcome.ok and vehicle.store[0] == []
+
+
+@pytest.mark.parametrize("ack_commands", [True, False])
+def test_set_current(ack_commands):
+    vehicle = FakeVehicle(stored={0: make_items(5)}, ack_commands=ack_commands)
+    client = SetCurrentClient(3)
+    run(client, vehicle)
+    assert client.outcome.ok and vehicle.current == 3
+
+
+def test_set_current_refused_and_timeout():
+    client = SetCurrentClient(9)
+    run(client, FakeVehicle(stored={0: make_items(5)}))
+    assert not client.outcome.ok and client.outcome.message.endswith("FAILED")
+    client = SetCurrentClient(1)
+    run(client, FakeVehicle(stored={0: make_items(5)}, command_result=2))
+    assert not client.outcome.ok and "DENIED" in client.outcome.message
+    client = SetCurrentClient(1, timing=Timing(timeout_s=0.5, retries=4))
+    t = run(client, FakeVehicle(silent=True))
+    assert not client.outcome.ok and t == pytest.approx(2.5)
+
+
+def test_set_current_message_details():
+    client = SetCurrentClient(2, target_system=7, target_component=1)
+    (cmd,) = client.start(0.0)
+    assert cmd.command == 224 and cmd.params[0] == 2.0 and cmd.confirmation == 0 and cmd.addr.target_system == 7
+    assert client.receive(MissionCurrent(Address(7, 1), 1), 0.1) == [] and not client.done  # another seq
+    assert client.receive(CommandAck(Address(7, 1, 255, 190), 224, 5), 0.2) == [] and not client.done  # in progress
+    assert client.poll(client.deadline_s)[0].confirmation == 1
+    client.receive(MissionCurrent(Address(8, 1), 2), 0.3)  # another vehicle
+    assert not client.done
+    client.receive(MissionCurrent(Address(7, 1), 2), 0.4)
+    assert client.outcome.ok
