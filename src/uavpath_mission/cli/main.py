@@ -7,7 +7,7 @@ import sys
 from typing import TextIO
 
 from ..errors import InputError, UavpathError
-from . import compare_cmd, plan_cmd, show_cmd, tune_cmd
+from . import compare_cmd, link_cmd, plan_cmd, show_cmd, tune_cmd
 from .exit_codes import ExitCode
 
 
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare_cmd.add_parser(sub)
     tune_cmd.add_parser(sub)
     show_cmd.add_parser(sub)
+    link_cmd.add_parsers(sub)
     return parser
 
 

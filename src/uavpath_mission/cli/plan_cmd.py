@@ -9,7 +9,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TextIO
 
-from ..errors import InputError, PlanningError
+from ..errors import InputError, LinkError, PlanningError
 from ..files import write_atomic
 from ..planning.registry import PLANNERS
 from ..planning.run import plan
@@ -25,6 +25,7 @@ from ..world.decomposition import decompose
 from .args import check_out_dir, check_plot_target, positive_int
 from .exit_codes import ExitCode
 from .export import add_export_arguments, build_export, export_summary, write_export
+from .link_cmd import add_link_arguments, upload
 from .progress import ProgressBar
 from .render import plan_summary, summary_table
 from .study import limits_of, problem_of
@@ -45,6 +46,8 @@ def add_parser(sub) -> None:
     p.add_argument("--cells", choices=("square", "hexagon"), help="with --plot: draw the decomposition too")
     p.add_argument("--cells-level", type=positive_int(1), default=2, metavar="L", help="its level, 1-4 (default 2)")
     add_export_arguments(p)
+    # The vehicle's flavour comes from its heartbeat; --firmware (the export's) when it says neither.
+    add_link_arguments(p, connect_flag="--upload", required=False, firmware_flag=None)
     p.set_defaults(run=run)
 
 
@@ -99,6 +102,14 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         files.append(str(target))
         write_atomic(target, json.dumps(summary, indent=2) + "\n")
 
+    upload_error = None
+    if export is not None and args.connect is not None:
+        # Only a validated path that became a checked mission gets here; upload() verifies it.
+        try:
+            summary["upload"] = upload(export.plan, args, stderr)
+        except LinkError as exc:
+            upload_error = str(exc)
+            summary["upload_error"] = upload_error
     if args.json:
         stdout.write(json.dumps(summary) + "\n")
     else:
@@ -113,5 +124,8 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         return ExitCode.FAILED
     if export_error is not None:
         stderr.write(f"error: {export_error}\n")
+        return ExitCode.FAILED
+    if upload_error is not None:
+        stderr.write(f"error: {upload_error}\n")
         return ExitCode.FAILED
     return ExitCode.OK

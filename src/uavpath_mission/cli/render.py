@@ -72,6 +72,12 @@ def summary_table(s: dict[str, Any]) -> str:
                                 f"{m['end']}{fence}); flies {m['length_m']:.0f} m in about "
                                 f"{m['flight_time_s']:.0f} s, needs {m['required_m']:.0f} m of "
                                 f"{m['available_m']:.0f} m with {m['reserve']:.0%} reserve"))
+    if s.get("upload"):
+        u = s["upload"]
+        verified = ", ".join(f"{n} {k}" for k, n in u["verified"].items())
+        rows.append(("upload", f"verified on {u['connection']} ({u['firmware']}, {u['backend']}): {verified} items"))
+    if s.get("upload_error"):
+        rows.append(("upload", f"FAILED: {s['upload_error']}"))
     if s["files"]:
         rows.append(("written", ", ".join(s["files"])))
     width = max(len(k) for k, _ in rows)

@@ -140,6 +140,11 @@ class UploadClient(_Client):
         self._last_requested: int | None = None
         self._past_end = 0  # requests for seq >= count (answered with nothing)
 
+    @property
+    def progress(self) -> tuple[int, int]:
+        """(items the vehicle has asked for, items to send)."""
+        return len(self._requested), len(self.items)
+
     def _name(self, seq: int) -> str:
         return f"{self.kind} item {seq} of {len(self.items)}"
 
@@ -202,6 +207,11 @@ class DownloadClient(_Client):
         super().__init__(**kw)
         self._count: int | None = None
         self._items: list[MissionItem] = []
+
+    @property
+    def progress(self) -> tuple[int, int]:
+        """(items received, items the vehicle announced; 0 before its MISSION_COUNT)."""
+        return len(self._items), self._count or 0
 
     def _timeout(self) -> float:
         return self.timing.timeout_s if self._count is None else self.timing.item_timeout_s

@@ -1,0 +1,232 @@
+"""``upload``, ``download`` and ``clear``: missions to and from a vehicle, verified.
+
+Also used by ``plan SCENARIO --upload CONN``. Every command exits 0 only for what it checked:
+an upload only when the vehicle's lists, downloaded back, equal what was sent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any, TextIO
+
+from ..errors import InputError
+from ..files import write_atomic
+from ..geo.frames import Home
+from ..link.connections import Connection, parse_connection
+from ..link.machine import Timing
+from ..link.signing import signing_key
+from ..mission import qgc_plan, wpl
+from ..mission.items import Cmd, FenceCircle, FencePolygon, Firmware, MissionPlan
+from .args import positive_int
+from .exit_codes import ExitCode
+from .show_cmd import WAYPOINT_SUFFIXES, read_mission_file
+
+BACKENDS = ("pymavlink", "mavsdk")
+
+
+def add_link_arguments(p: argparse.ArgumentParser, *, connect_flag: str = "--connect", required: bool = True,
+                       firmware_flag: str | None = "--firmware") -> None:
+    g = p.add_argument_group("link")
+    g.add_argument(connect_flag, dest="connect", type=_connection, required=required, metavar="CONN",
+                   help="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, a serial device[,BAUD], or "
+                        "MAVSDK's udp://, udpin://, udpout://, tcp://, serial://")
+    g.add_argument("--signing-key", type=_key, metavar="KEY",
+                   help="MAVLink 2 signing: 64 hex digits, or a passphrase (hashed with SHA-256)")
+    g.add_argument("--backend", choices=BACKENDS, default="pymavlink", help="protocol implementation")
+    g.add_argument("--timeout", type=_seconds, default=Timing().timeout_s, metavar="S",
+                   help="seconds to wait for an answer before a retry (default 1.5; raise it for slow radios)")
+    g.add_argument("--retries", type=positive_int(0, 100), default=Timing().retries, metavar="N",
+                   help="retries before giving up (default 5)")
+    if firmware_flag is not None:
+        g.add_argument(firmware_flag, dest="link_firmware", choices=[f.value for f in Firmware],
+                       help="the vehicle's firmware (default: from its heartbeat, else the file's)")
+    else:
+        p.set_defaults(link_firmware=None)
+
+
+def add_parsers(sub) -> None:
+    up = sub.add_parser("upload", help="upload a .plan or .waypoints file and verify it by downloading it back")
+    up.add_argument("file", type=Path)
+    add_link_arguments(up)
+    up.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    up.set_defaults(run=run_upload)
+    down = sub.add_parser("download", help="download the vehicle's mission into a .plan or .waypoints file")
+    add_link_arguments(down)
+    down.add_argument("-o", "--output", type=Path, required=True, metavar="FILE")
+    down.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    down.set_defaults(run=run_download)
+    clr = sub.add_parser("clear", help="clear the vehicle's mission, fence and rally points, and check")
+    add_link_arguments(clr)
+    clr.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    clr.set_defaults(run=run_clear)
+
+
+def _connection(text: str) -> Connection:
+    try:
+        return parse_connection(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _key(text: str) -> bytes:
+    try:
+        return signing_key(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not (math.isfinite(v) and 0.05 <= v <= 600.0):
+        raise argparse.ArgumentTypeError(f"must be in [0.05, 600] s, got {text}")
+    return v
+
+
+def _options(args: argparse.Namespace):
+    from ..link.operations import LinkOptions
+
+    timing = Timing(timeout_s=args.timeout, item_timeout_s=min(args.timeout, Timing().item_timeout_s * args.timeout
+                                                               / Timing().timeout_s), retries=args.retries)
+    firmware = Firmware(args.link_firmware) if args.link_firmware else None
+    return LinkOptions(timing=timing, firmware=firmware)
+
+
+class _Bar:
+    """``phase [####....] done/total`` on a terminal; nothing otherwise."""
+
+    def __init__(self, stream: TextIO):
+        self.stream = stream
+        self.enabled = hasattr(stream, "isatty") and stream.isatty()
+        self.shown = False
+
+    def __call__(self, phase: str, done: int, total: int) -> None:
+        if self.enabled and total:
+            filled = int(30 * done / total)
+            self.stream.write(f"\r{phase:<16} [{'#' * filled}{'.' * (30 - filled)}] {done}/{total}")
+            self.stream.flush()
+            self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+
+
+def upload(plan: MissionPlan, args: argparse.Namespace, stderr: TextIO) -> dict[str, Any]:
+    """Upload ``plan`` over ``args.connect`` and verify it; the summary, or LinkError."""
+    conn = args.connect
+    if args.backend == "mavsdk":
+        from ..link.mavsdk_link import upload_plan_mavsdk
+
+        if args.signing_key is not None:
+            raise InputError("--signing-key works with --backend pymavlink only")
+        firmware = Firmware(args.link_firmware) if args.link_firmware else plan.firmware
+        counts = upload_plan_mavsdk(conn, plan, firmware=firmware, timeout_s=args.timeout * (args.retries + 1),
+                                    name=conn.text)
+        return {"connection": conn.text, "backend": "mavsdk", "firmware": firmware.value, "verified": counts}
+    from ..link.operations import upload_plan
+    from ..link.pymavlink_transport import PymavlinkTransport
+
+    bar = _Bar(stderr)
+    transport = PymavlinkTransport.open(conn, signing_key=args.signing_key)
+    try:
+        report = upload_plan(transport, plan, _options(args), name=conn.text, progress=bar)
+    finally:
+        bar.close()
+        transport.close()
+    return {"connection": conn.text, "backend": "pymavlink", "firmware": report.vehicle.firmware.value,
+            "vehicle": {"system_id": report.vehicle.system_id, "autopilot": report.vehicle.autopilot},
+            "signed": args.signing_key is not None, "verified": report.counts, "seconds": round(report.seconds, 3)}
+
+
+def run_upload(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
+    plan = read_mission_file(args.file, Firmware(args.link_firmware) if args.link_firmware else Firmware.ARDUPILOT)
+    summary = upload(plan, args, stderr)
+    _report(stdout, args.json, summary, f"uploaded and verified {_counts(summary['verified'])} on {args.connect.text} "
+                                        f"({summary['firmware']})")
+    return ExitCode.OK
+
+
+def _counts(counts: dict[str, int]) -> str:
+    return ", ".join(f"{n} {k} items" for k, n in counts.items()) or "nothing"
+
+
+def _report(stdout: TextIO, as_json: bool, summary: dict[str, Any], line: str) -> None:
+    stdout.write(json.dumps(summary) + "\n" if as_json else line + "\n")
+
+
+def run_download(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
+    suffix = args.output.suffix.lower()
+    if suffix != ".plan" and suffix not in WAYPOINT_SUFFIXES:
+        raise InputError(f"-o {args.output}: the file must end in .plan or .waypoints")
+    conn = args.connect
+    if args.backend == "mavsdk":
+        from ..link.mavsdk_link import download_plan_mavsdk
+
+        firmware = Firmware(args.link_firmware or "px4")
+        lists = download_plan_mavsdk(conn, firmware=firmware, timeout_s=args.timeout * (args.retries + 1),
+                                     name=conn.text)
+    else:
+        from ..link.operations import download_plan
+        from ..link.pymavlink_transport import PymavlinkTransport
+
+        transport = PymavlinkTransport.open(conn, signing_key=args.signing_key)
+        try:
+            vehicle, lists = download_plan(transport, _options(args), name=conn.text)
+        finally:
+            transport.close()
+        firmware = vehicle.firmware
+    plan = _plan_of(lists, firmware)
+    text = qgc_plan.dumps(plan) if suffix == ".plan" else wpl.dumps(plan)
+    write_atomic(args.output, text)
+    counts = {k: len(v) for k, v in lists.items()}
+    _report(stdout, args.json, {"connection": conn.text, "firmware": firmware.value, "items": counts,
+                                "file": str(args.output)},
+            f"downloaded {_counts(counts)} from {conn.text} into {args.output}")
+    return ExitCode.OK
+
+
+def _plan_of(lists, firmware: Firmware) -> MissionPlan:
+    """A MissionPlan of downloaded lists; home from ArduPilot's item 0, else unknown (0, 0, 0)."""
+    mission = tuple(lists.get("mission", ()))
+    home = Home(0.0, 0.0, 0.0)
+    if firmware is Firmware.ARDUPILOT and mission:
+        home = Home(mission[0].lat_deg, mission[0].lon_deg, mission[0].z)
+    fence = tuple(lists.get("fence", ()))
+    circles, polygons, vertices = [], [], []
+    for it in fence:  # the shapes a .plan geoFence stores, back from the vertex and circle items
+        if it.command in (Cmd.NAV_FENCE_CIRCLE_INCLUSION, Cmd.NAV_FENCE_CIRCLE_EXCLUSION):
+            circles.append(FenceCircle(it.lat_deg, it.lon_deg, it.param1, it.command == Cmd.NAV_FENCE_CIRCLE_INCLUSION))
+        elif it.command in (Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION, Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
+            vertices.append((it.lat_deg, it.lon_deg))
+            if len(vertices) == int(it.param1):
+                polygons.append(FencePolygon(tuple(vertices), it.command == Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION))
+                vertices = []
+    return MissionPlan(firmware=firmware, home=home, mission=mission, fence=fence,
+                       rally=tuple(lists.get("rally", ())), fence_circles=tuple(circles),
+                       fence_polygons=tuple(polygons))
+
+
+def run_clear(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
+    conn = args.connect
+    if args.backend == "mavsdk":
+        from ..link.mavsdk_link import clear_mavsdk
+
+        clear_mavsdk(conn, timeout_s=args.timeout * (args.retries + 1), name=conn.text)
+    else:
+        from ..link.operations import clear
+        from ..link.pymavlink_transport import PymavlinkTransport
+
+        transport = PymavlinkTransport.open(conn, signing_key=args.signing_key)
+        try:
+            clear(transport, _options(args), name=conn.text)
+        finally:
+            transport.close()
+    _report(stdout, args.json, {"connection": conn.text, "cleared": True}, f"cleared and checked {conn.text}")
+    return ExitCode.OK
+

@@ -1,0 +1,186 @@
+"""What a ground station does with a mission: upload and verify, download, clear.
+
+Each operation waits for the vehicle's heartbeat, picks the firmware flavour from it (or from
+``firmware``), runs the transfer machines of ``link.client`` through ``link.driver`` and raises
+``LinkError`` with one line saying what failed and what the vehicle now holds. Success is only
+ever reported for what was checked: an upload is verified by downloading every list back.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+from ..errors import LinkError
+from ..mission.convert import for_firmware
+from ..mission.items import Firmware, MissionItem, MissionPlan, MissionType
+from .client import ClearClient, DownloadClient, UploadClient
+from .driver import Transport, run, wait_for_vehicle
+from .machine import Machine, Outcome, Timing
+from .messages import GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER, MAV_TYPE_GCS, Address, Autopilot, Heartbeat
+
+HEARTBEAT_WAIT_S = 5.0
+# Vehicles store params and z as float32: compare them to float32 precision, x/y exactly.
+Z_TOL_M = 1e-3
+PARAM_REL_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class LinkOptions:
+    timing: Timing = Timing()
+    firmware: Firmware | None = None  # None: from the heartbeat
+    heartbeat_wait_s: float = HEARTBEAT_WAIT_S
+    system_id: int = GCS_SYSTEM_ID
+    component_id: int = MAV_COMP_ID_MISSIONPLANNER
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    system_id: int
+    component_id: int
+    autopilot: int
+    firmware: Firmware
+
+
+@dataclass(frozen=True)
+class UploadReport:
+    vehicle: Vehicle
+    counts: dict[str, int]  # list name -> items uploaded and verified
+    seconds: float
+
+
+Progress = Callable[[str, int, int], None]  # (phase, done, total)
+
+
+def _gcs_heartbeat(options: LinkOptions) -> Heartbeat:
+    return Heartbeat(Address(options.system_id, options.component_id), MAV_TYPE_GCS, Autopilot.INVALID)
+
+
+def find_vehicle(transport: Transport, options: LinkOptions, name: str = "the link",
+                 fallback: Firmware | None = None) -> Vehicle:
+    """The first vehicle heard; its flavour is ``options.firmware`` if given, else its heartbeat's,
+    else ``fallback`` (the file's own flavour) for a heartbeat that names neither."""
+    try:
+        hb = wait_for_vehicle(transport, timeout_s=options.heartbeat_wait_s, heartbeat=_gcs_heartbeat(options))
+    except LinkError as exc:
+        raise LinkError(f"{name}: {exc}") from None
+    firmware = options.firmware
+    if firmware is None:
+        if hb.autopilot == Autopilot.ARDUPILOTMEGA:
+            firmware = Firmware.ARDUPILOT
+        elif hb.autopilot == Autopilot.PX4:
+            firmware = Firmware.PX4
+        elif fallback is not None:
+            firmware = fallback
+        else:
+            raise LinkError(f"{name}: the vehicle's heartbeat names autopilot {hb.autopilot}, neither ArduPilot "
+                            "(3) nor PX4 (12); say which with --firmware")
+    return Vehicle(hb.addr.src_system, hb.addr.src_component, hb.autopilot, firmware)
+
+
+def _drive(machine: Machine, transport: Transport, options: LinkOptions, on_progress=None) -> Outcome:
+    t = options.timing
+    # Long enough for every retry of every item of a slow link; the machines time out first.
+    budget_s = 30.0 + (t.retries + 1) * max(t.timeout_s, t.item_timeout_s) * 4
+    budget_s += len(getattr(machine, "items", ())) * (t.retries + 1) * max(t.timeout_s, t.item_timeout_s)
+    return run(machine, transport, deadline_s=budget_s, heartbeat=_gcs_heartbeat(options), on_progress=on_progress)
+
+
+def _kw(vehicle: Vehicle, options: LinkOptions, mission_type: int) -> dict:
+    return {"own_system": options.system_id, "own_component": options.component_id,
+            "target_system": vehicle.system_id, "target_component": vehicle.component_id,
+            "mission_type": mission_type, "timing": options.timing}
+
+
+LISTS = (("mission", MissionType.MISSION), ("fence", MissionType.FENCE), ("rally", MissionType.RALLY))
+
+
+def download_list(transport: Transport, vehicle: Vehicle, options: LinkOptions, mission_type: int,
+                  name: str = "the link") -> tuple[MissionItem, ...]:
+    outcome = _drive(DownloadClient(**_kw(vehicle, options, mission_type)), transport, options)
+    if not outcome.ok:
+        raise LinkError(f"{name}: download of the {MissionType(mission_type).name.lower()} list failed: "
+                        f"{outcome.message}")
+    return outcome.items or ()
+
+
+def upload_plan(transport: Transport, plan: MissionPlan, options: LinkOptions = LinkOptions(), *,
+                name: str = "the link", progress: Progress | None = None) -> UploadReport:
+    """Upload every non-empty list of ``plan`` (mission, fence, rally), download each back and
+    compare; raises LinkError unless the vehicle holds exactly what was sent."""
+    started = time.monotonic()
+    vehicle = find_vehicle(transport, options, name, fallback=plan.firmware)
+    plan = for_firmware(plan, vehicle.firmware, name)
+    counts = {}
+    for list_name, mission_type in LISTS:
+        items = tuple(replace(it, mission_type=mission_type) for it in getattr(plan, list_name))
+        if not items:
+            continue
+        client = UploadClient(items, **_kw(vehicle, options, mission_type))
+        report = None if progress is None else (lambda m, n=list_name: progress(f"upload {n}", *m.progress))
+        outcome = _drive(client, transport, options, report)
+        if not outcome.ok:
+            raise LinkError(f"{name}: {list_name} upload failed: {outcome.message}; "
+                            f"{_holds(outcome, len(items), vehicle)}")
+        back = download_list(transport, vehicle, options, mission_type, name)
+        problem = compare(items, back, vehicle.firmware, list_name)
+        if problem:
+            raise LinkError(f"{name}: {list_name} uploaded but not verified: {problem}")
+        counts[list_name] = len(items)
+        if progress is not None:
+            progress(f"verified {list_name}", len(items), len(items))
+    return UploadReport(vehicle, counts, time.monotonic() - started)
+
+
+def _holds(outcome: Outcome, total: int, vehicle: Vehicle) -> str:
+    if vehicle.firmware is Firmware.PX4:
+        return "PX4 swaps a mission in only when it is complete, so the vehicle should still hold its old one"
+    return (f"ArduPilot stores items as they arrive, so the vehicle may now hold the first "
+            f"{outcome.sent_items} of {total} new items and the rest of its old mission: download it to check")
+
+
+def compare(sent: tuple[MissionItem, ...], back: tuple[MissionItem, ...], firmware: Firmware, list_name: str) -> str:
+    """'' when the vehicle's list equals what was sent (ArduPilot's home item aside), else why not."""
+    if len(back) != len(sent):
+        return f"the vehicle holds {len(back)} {list_name} items, {len(sent)} were sent"
+    for a, b in zip(sent, back):
+        if firmware is Firmware.ARDUPILOT and list_name == "mission" and a.seq == 0:
+            continue  # ArduPilot writes its own home into seq 0
+        if (a.seq, a.command, a.frame, a.x, a.y) != (b.seq, b.command, b.frame, b.x, b.y):
+            return (f"{list_name} item {a.seq} differs: sent command {a.command} frame {a.frame} at ({a.x}, {a.y}), "
+                    f"got command {b.command} frame {b.frame} at ({b.x}, {b.y})")
+        if not _near(a.z, b.z, Z_TOL_M) or not all(_near(p, q, PARAM_REL_TOL * max(1.0, abs(p)))
+                                                    for p, q in zip(a.params, b.params)):
+            return f"{list_name} item {a.seq} differs in z or params: sent {a.params + (a.z,)}, got {b.params + (b.z,)}"
+    return ""
+
+
+def _near(a: float, b: float, tol: float) -> bool:
+    if math.isnan(a) or math.isnan(b):
+        return math.isnan(a) and math.isnan(b)
+    return abs(a - b) <= tol + 1e-7 * abs(a)
+
+
+def download_plan(transport: Transport, options: LinkOptions = LinkOptions(), *, name: str = "the link",
+                  home=None) -> tuple[Vehicle, dict[str, tuple[MissionItem, ...]]]:
+    vehicle = find_vehicle(transport, options, name)
+    lists = {n: download_list(transport, vehicle, options, t, name) for n, t in LISTS}
+    return vehicle, lists
+
+
+def clear(transport: Transport, options: LinkOptions = LinkOptions(), *, name: str = "the link") -> Vehicle:
+    """Clear mission, fence and rally; verified by downloading each list back (ArduPilot keeps
+    its home item, so one mission item left there counts as empty)."""
+    vehicle = find_vehicle(transport, options, name)
+    outcome = _drive(ClearClient(**_kw(vehicle, options, 255)), transport, options)
+    if not outcome.ok:
+        raise LinkError(f"{name}: clear failed: {outcome.message}")
+    for list_name, mission_type in LISTS:
+        left = len(download_list(transport, vehicle, options, mission_type, name))
+        if vehicle.firmware is Firmware.ARDUPILOT and mission_type == MissionType.MISSION:
+            left = max(0, left - 1)
+        if left:
+            raise LinkError(f"{name}: the vehicle acknowledged the clear but still holds {left} {list_name} items")
+    return vehicle
