@@ -9,6 +9,11 @@ os.environ["MAVLINK20"] = "1"  # before pymavlink is imported: mission_type need
 
 from pymavlink import mavutil
 
+# If pymavlink was imported before us, its global dialect module is still MAVLink 1 while
+# mavutil.mavlink20() now says 2 (mavwp would then build messages with a field the module lacks):
+# reload it as MAVLink 2 so the whole process agrees.
+mavutil.set_dialect("common")
+
 from ..errors import LinkError
 from ..mission.items import MissionItem
 from . import messages as m
