@@ -1,0 +1,200 @@
+"""The second link backend: upload-with-verification, download and clear through MAVSDK.
+
+The same three operations as ``link.operations``, but the transfers are run by MAVSDK's
+``mission_raw`` plugin (``pip install 'uavpath-mission[mavsdk]'``, pinned to mavsdk 4.1.0)
+instead of our own protocol machines. ``mavsdk`` is imported inside the functions only: it is an
+optional extra. Every failure is a ``LinkError`` with one line naming what failed and MAVSDK's
+result code (MAVSDK keeps the reason itself in its log).
+
+What mavsdk 4.1.0 can do, checked against its own ``MissionRawServer`` on 127.0.0.1:
+
+* upload: ``upload_mission``, ``upload_geofence``, ``upload_rally_points`` (an empty list is
+  refused with NO_MISSION_AVAILABLE, so empty lists are not sent);
+* download: ``download_mission``, ``download_geofence`` and ``download_rallypoints`` all work,
+  so every uploaded list is verified by downloading it back;
+* clear: ``MissionRaw.clear_mission`` clears the mission list only (MISSION_CLEAR_ALL with
+  mission type 0). The fence is cleared with the ``geofence`` plugin's ``clear_geofence`` and the
+  rally points with a MISSION_CLEAR_ALL (type 2) sent through ``mavlink_direct``, whose ACK is
+  awaited; every list is then downloaded to check it is empty.
+
+MAVSDK runs each transfer with its own timeouts and retries (a few seconds); ``timeout_s`` bounds
+the wait for the vehicle's heartbeat and for the rally clear's ACK.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import replace
+
+from ..errors import LinkError
+from ..mission.convert import for_firmware
+from ..mission.items import Firmware, MissionItem, MissionPlan
+from .connections import Connection, to_mavsdk_url
+from .operations import LISTS, compare
+
+_UPLOAD = {"mission": "upload_mission", "fence": "upload_geofence", "rally": "upload_rally_points"}
+_DOWNLOAD = {"mission": "download_mission", "fence": "download_geofence", "rally": "download_rallypoints"}
+MAV_COMP_ID_AUTOPILOT1 = 1
+MAV_MISSION_ACCEPTED = 0
+
+
+def to_mavsdk(item: MissionItem):
+    """Our item as mavsdk's ``mission_raw.MissionItem`` (the MISSION_ITEM_INT fields, NaN kept)."""
+    from mavsdk.plugins.mission_raw import MissionItem as RawItem
+
+    return RawItem(seq=int(item.seq), frame=int(item.frame), command=int(item.command), current=int(item.current),
+                   autocontinue=int(item.autocontinue), param1=float(item.param1), param2=float(item.param2),
+                   param3=float(item.param3), param4=float(item.param4), x=int(item.x), y=int(item.y),
+                   z=float(item.z), mission_type=int(item.mission_type))
+
+
+def from_mavsdk(raw) -> MissionItem:
+    """mavsdk's item (``mission_raw`` or ``mission_raw_server``) as ours: x/y ints, floats as float32 gave them."""
+    return MissionItem(seq=int(raw.seq), frame=int(raw.frame), command=int(raw.command), param1=float(raw.param1),
+                       param2=float(raw.param2), param3=float(raw.param3), param4=float(raw.param4),
+                       x=int(raw.x), y=int(raw.y), z=float(raw.z), current=int(raw.current),
+                       autocontinue=int(raw.autocontinue), mission_type=int(raw.mission_type))
+
+
+def _result(error: Exception) -> str:
+    result = getattr(error, "result", None)
+    return getattr(result, "name", None) or str(error)
+
+
+@contextmanager
+def _vehicle(conn: Connection, timeout_s: float, name: str) -> Iterator:
+    """The first autopilot MAVSDK sees on ``conn``; every MAVSDK object is destroyed on the way out."""
+    try:
+        from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
+    except ImportError as e:
+        raise LinkError(f"{name}: the MAVSDK backend needs the mavsdk package "
+                        f"(pip install 'uavpath-mission[mavsdk]'): {e}") from e
+    url = to_mavsdk_url(conn)
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    gcs = None
+    try:
+        gcs = Mavsdk(config)
+        opened = gcs.add_any_connection(url)
+        if opened != ConnectionResult.SUCCESS:
+            raise LinkError(f"{name}: MAVSDK could not open {url}: {ConnectionResult(opened).name}")
+        system = gcs.first_autopilot(float(timeout_s))
+        if system is None:
+            raise LinkError(f"{name}: no vehicle on {url} (no autopilot heartbeat within {timeout_s:g} s)")
+        yield system
+    finally:
+        if gcs is not None:
+            gcs.destroy()  # systems and plugins first, then the instance
+        config.destroy()
+
+
+def _download(mission_raw, list_name: str, name: str) -> tuple[MissionItem, ...]:
+    from mavsdk import MavsdkError
+    from mavsdk.plugins.mission_raw import MissionRawResult
+
+    try:
+        return tuple(from_mavsdk(r) for r in getattr(mission_raw, _DOWNLOAD[list_name])())
+    except MavsdkError as e:
+        if getattr(e, "result", None) == MissionRawResult.NO_MISSION_AVAILABLE:
+            return ()
+        raise LinkError(f"{name}: {list_name} download through MAVSDK failed: {_result(e)}") from e
+
+
+def upload_plan_mavsdk(conn: Connection, plan: MissionPlan, *, firmware: Firmware, timeout_s: float,
+                       name: str = "the link") -> dict[str, int]:
+    """Upload every non-empty list of ``plan`` (made fit for ``firmware``), download each back and
+    compare (``operations.compare``); returns list name -> items uploaded and verified."""
+    from mavsdk import MavsdkError
+    from mavsdk.plugins.mission_raw import MissionRaw
+
+    plan = for_firmware(plan, firmware, name)
+    counts: dict[str, int] = {}
+    with _vehicle(conn, timeout_s, name) as system:
+        mission_raw = MissionRaw(system)
+        for list_name, mission_type in LISTS:
+            items = tuple(replace(it, mission_type=mission_type) for it in getattr(plan, list_name))
+            if not items:
+                continue
+            try:
+                getattr(mission_raw, _UPLOAD[list_name])([to_mavsdk(it) for it in items])
+            except MavsdkError as e:
+                holds = ("PX4 swaps a list in only when it is complete, so it should still hold its old one"
+                         if firmware is Firmware.PX4 else
+                         "ArduPilot stores items as they arrive, so it may hold part of the new list: download it")
+                raise LinkError(f"{name}: {list_name} upload through MAVSDK failed: {_result(e)}; {holds}") from e
+            problem = compare(items, _download(mission_raw, list_name, name), firmware, list_name)
+            if problem:
+                raise LinkError(f"{name}: {list_name} uploaded through MAVSDK but not verified: {problem}")
+            counts[list_name] = len(items)
+    return counts
+
+
+def download_plan_mavsdk(conn: Connection, *, firmware: Firmware | None = None, timeout_s: float,
+                         name: str = "the link") -> dict[str, tuple[MissionItem, ...]]:
+    """Mission, fence and rally as the vehicle holds them (``firmware`` is not needed to read them:
+    ArduPilot's home item comes back as seq 0 of the mission, as it is stored)."""
+    from mavsdk.plugins.mission_raw import MissionRaw
+
+    with _vehicle(conn, timeout_s, name) as system:
+        mission_raw = MissionRaw(system)
+        return {list_name: _download(mission_raw, list_name, name) for list_name, _ in LISTS}
+
+
+def _clear_rally(system, timeout_s: float, name: str) -> None:
+    """MISSION_CLEAR_ALL for the rally list (MAVSDK has no call for it) and wait for its ACK."""
+    from mavsdk import MavsdkError
+    from mavsdk.plugins.mavlink_direct import MavlinkDirect, MavlinkMessage
+
+    direct = MavlinkDirect(system)
+    acks: list[int] = []
+    got = threading.Event()
+
+    def on_ack(message, _user_data):
+        fields = json.loads(message.fields_json or "{}")
+        if int(fields.get("mission_type", 0)) == 2:
+            acks.append(int(fields.get("type", -1)))
+            got.set()
+
+    sub = direct.subscribe_message("MISSION_ACK", on_ack)
+    try:
+        target = system.get_system_id()
+        component = MAV_COMP_ID_AUTOPILOT1
+        fields = {"target_system": target, "target_component": component, "mission_type": 2}
+        try:
+            direct.send_message(MavlinkMessage("MISSION_CLEAR_ALL", 0, 0, target, component, json.dumps(fields)))
+        except MavsdkError as e:
+            raise LinkError(f"{name}: rally clear through MAVSDK failed: {_result(e)}") from e
+        if not got.wait(float(timeout_s)):
+            raise LinkError(f"{name}: the vehicle did not acknowledge the rally clear within {timeout_s:g} s")
+        if acks[0] != MAV_MISSION_ACCEPTED:
+            raise LinkError(f"{name}: the vehicle refused the rally clear (MISSION_ACK type {acks[0]})")
+    finally:
+        direct.unsubscribe_message(sub)
+
+
+def clear_mavsdk(conn: Connection, *, firmware: Firmware | None = None, timeout_s: float,
+                 name: str = "the link") -> None:
+    """Clear mission, fence and rally; verified by downloading each list back. ArduPilot keeps its
+    home item, so one mission item left there counts as empty (``firmware`` None: MAVSDK's guess)."""
+    from mavsdk import Autopilot, MavsdkError
+    from mavsdk.plugins.geofence import Geofence
+    from mavsdk.plugins.mission_raw import MissionRaw
+
+    with _vehicle(conn, timeout_s, name) as system:
+        if firmware is None:
+            firmware = Firmware.ARDUPILOT if system.autopilot_type() == Autopilot.ARDUPILOT else Firmware.PX4
+        mission_raw = MissionRaw(system)
+        for list_name, clear in (("mission", mission_raw.clear_mission), ("fence", Geofence(system).clear_geofence)):
+            try:
+                clear()
+            except MavsdkError as e:
+                raise LinkError(f"{name}: {list_name} clear through MAVSDK failed: {_result(e)}") from e
+        _clear_rally(system, timeout_s, name)
+        for list_name, _ in LISTS:
+            left = len(_download(mission_raw, list_name, name))
+            if firmware is Firmware.ARDUPILOT and list_name == "mission":
+                left = max(0, left - 1)
+            if left:
+                raise LinkError(f"{name}: the vehicle acknowledged the clear but still holds {left} {list_name} items")

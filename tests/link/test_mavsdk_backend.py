@@ -1,0 +1,182 @@
+"""The MAVSDK backend against a real MAVSDK vehicle (an AUTOPILOT Mavsdk with MissionRawServer) on 127.0.0.1."""
+
+import math
+import socket
+import threading
+import time
+from dataclasses import astuple, fields, replace
+
+import numpy as np
+import pytest
+
+from uavpath_mission.errors import LinkError
+from uavpath_mission.geo.frames import Home
+from uavpath_mission.link.connections import parse_connection
+from uavpath_mission.link.mavsdk_link import (
+    clear_mavsdk,
+    download_plan_mavsdk,
+    from_mavsdk,
+    to_mavsdk,
+    upload_plan_mavsdk,
+)
+from uavpath_mission.mission.build import MissionPolicy, build_mission
+from uavpath_mission.mission.convert import for_firmware
+from uavpath_mission.mission.fence import fence_items
+from uavpath_mission.mission.items import (
+    Cmd,
+    FenceCircle,
+    FencePolygon,
+    Firmware,
+    Frame,
+    MissionItem,
+    MissionType,
+    deg_to_e7,
+)
+
+pytest.importorskip("mavsdk")  # the optional extra; our module imports it lazily
+
+HOME = Home(-35.363261, 149.165230, 584.0)
+PATH = np.array([[0, 0, 0], [0, 0, 20], [60, 0, 20], [60, 40, 25], [0, 40, 0]], float)
+TIMEOUT_S = 5.0
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Vehicle:
+    """MAVSDK acting as the autopilot; records every list its MissionRawServer receives."""
+
+    def __init__(self):
+        from mavsdk import ComponentType, Configuration, Mavsdk
+        from mavsdk.plugins.mission_raw_server import MissionRawServer
+
+        self.port = free_udp_port()
+        self.received: list[tuple[str, tuple[MissionItem, ...]]] = []
+        self._lock = threading.Lock()
+        self.ap = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
+        self.ap.add_any_connection(f"udpin://127.0.0.1:{self.port}")
+        self.server = MissionRawServer(self.ap.server_component(0))
+        self.server.subscribe_incoming_mission(self._incoming)
+
+    def _incoming(self, result, plan, _user_data):
+        with self._lock:
+            self.received.append((result.name, tuple(from_mavsdk(i) for i in plan.mission_items)))
+
+    def wait_received(self, n: int, timeout_s: float = 3.0):
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            with self._lock:
+                if len(self.received) >= n:
+                    return list(self.received)
+            time.sleep(0.02)
+        with self._lock:
+            return list(self.received)
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    v = Vehicle()
+    try:
+        yield v
+    finally:
+        v.ap.destroy()
+
+
+def f32(item: MissionItem) -> MissionItem:
+    """What a vehicle stores: params and z as float32, x/y as the same integers."""
+    floats = {f.name: float(np.float32(getattr(item, f.name))) for f in fields(item)
+              if isinstance(getattr(item, f.name), float)}
+    return replace(item, **floats)
+
+
+def key(item: MissionItem):
+    """Every field, NaN comparable to NaN."""
+    return tuple("nan" if isinstance(v, float) and math.isnan(v) else v for v in astuple(item))
+
+
+def keys(items):
+    return [key(f32(it)) for it in items]
+
+
+def sample_plan(firmware: Firmware):
+    plan = build_mission(PATH, HOME, MissionPolicy(firmware=firmware, cruise_speed_mps=7.5))
+    circles = (FenceCircle(-35.3630, 149.1655, 12.5, inclusion=False),)
+    polygons = (FencePolygon(((-35.3640, 149.1645), (-35.3640, 149.1665), (-35.3620, 149.1660)), inclusion=True),)
+    rally = (MissionItem(0, Frame.GLOBAL_RELATIVE_ALT, Cmd.NAV_RALLY_POINT, x=deg_to_e7(-35.3628),
+                         y=deg_to_e7(149.1650), z=15.0, mission_type=MissionType.RALLY),)
+    return replace(plan, fence=fence_items(circles, polygons), rally=rally, fence_circles=circles,
+                   fence_polygons=polygons)
+
+
+def test_items_convert_exactly_both_ways():
+    item = MissionItem(7, Frame.GLOBAL_RELATIVE_ALT, Cmd.NAV_WAYPOINT, 0.5, float("nan"), -1.0, float("nan"),
+                       x=-899999999, y=1799999999, z=float("nan"), current=1, autocontinue=0,
+                       mission_type=MissionType.FENCE)
+    raw = to_mavsdk(item)
+    assert (raw.x, raw.y, type(raw.x), type(raw.y)) == (-899999999, 1799999999, int, int)
+    assert key(from_mavsdk(raw)) == key(item)
+    assert key(from_mavsdk(raw.to_c_struct())) == key(f32(item))  # through the C struct MAVSDK sends
+
+
+@pytest.mark.parametrize("built, firmware", [(Firmware.ARDUPILOT, Firmware.ARDUPILOT), (Firmware.PX4, Firmware.PX4),
+                                             (Firmware.PX4, Firmware.ARDUPILOT)], ids=["ap", "px4", "px4-as-ap"])
+def test_upload_verify_download_clear(vehicle, built, firmware):
+    conn = parse_connection(f"udpout:127.0.0.1:{vehicle.port}")
+    plan = sample_plan(built)
+    sent = for_firmware(plan, firmware)
+    if firmware is Firmware.ARDUPILOT:
+        assert sent.mission[0].command == Cmd.NAV_WAYPOINT and sent.mission[0].frame == Frame.GLOBAL  # home item
+    before = len(vehicle.received)
+
+    counts = upload_plan_mavsdk(conn, plan, firmware=firmware, timeout_s=TIMEOUT_S, name="test")
+    assert counts == {"mission": len(sent.mission), "fence": len(sent.fence), "rally": 1}
+
+    got = vehicle.wait_received(before + 3)[before:]
+    assert [r for r, _ in got] == ["SUCCESS"] * 3
+    assert [keys(items) for _, items in got] == [keys(sent.mission), keys(sent.fence), keys(sent.rally)]
+
+    back = download_plan_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, name="test")
+    assert {n: keys(items) for n, items in back.items()} == {
+        "mission": keys(sent.mission), "fence": keys(sent.fence), "rally": keys(sent.rally)}
+    assert math.isnan(back["mission"][1 if firmware is Firmware.ARDUPILOT else 0].param4)  # take-off yaw unset
+
+    clear_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, name="test")
+    assert download_plan_mavsdk(conn, timeout_s=TIMEOUT_S, name="test") == {"mission": (), "fence": (), "rally": ()}
+
+
+def test_listening_side_works_too():
+    """Our side listens (udpin) and the vehicle sends to it: the other way round."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.mission_raw_server import MissionRawServer
+
+    port = free_udp_port()
+    ap = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
+    try:
+        ap.add_any_connection(f"udpout://127.0.0.1:{port}")
+        server = MissionRawServer(ap.server_component(0))  # kept: a dropped plugin is destroyed
+        conn = parse_connection(f"udpin:127.0.0.1:{port}")
+        plan = replace(sample_plan(Firmware.PX4), fence=(), rally=())
+        assert upload_plan_mavsdk(conn, plan, firmware=Firmware.PX4, timeout_s=TIMEOUT_S) == {
+            "mission": len(plan.mission)}
+        assert server is not None
+    finally:
+        ap.destroy()
+
+
+@pytest.mark.parametrize("operation", ["upload", "download", "clear"])
+def test_dead_link_raises_within_the_timeout(operation):
+    conn = parse_connection(f"udpout:127.0.0.1:{free_udp_port()}")
+    calls = {
+        "upload": lambda: upload_plan_mavsdk(conn, sample_plan(Firmware.PX4), firmware=Firmware.PX4,
+                                             timeout_s=1.0, name="dead"),
+        "download": lambda: download_plan_mavsdk(conn, firmware=Firmware.PX4, timeout_s=1.0, name="dead"),
+        "clear": lambda: clear_mavsdk(conn, timeout_s=1.0, name="dead"),
+    }
+    started = time.monotonic()
+    with pytest.raises(LinkError, match=r"^dead: no vehicle on udpout://127\.0\.0\.1:\d+") as err:
+        calls[operation]()
+    assert time.monotonic() - started < 3.0
+    assert "\n" not in str(err.value)
