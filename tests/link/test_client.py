@@ -3,175 +3,32 @@
 from __future__ import annotations
 
 import heapq
-import itertools
-import math
 import random
 
 import pytest
+from fake_vehicle import FakeVehicle, Loopback, make_items
 
 from uavpath_mission.link.client import ClearClient, DownloadClient, SetCurrentClient, UploadClient
 from uavpath_mission.link.machine import Timing
 from uavpath_mission.link.messages import (
     Address,
     CommandAck,
-    CommandLong,
     MissionAck,
-    MissionClearAll,
     MissionCount,
     MissionCurrent,
     MissionItemInt,
     MissionRequest,
     MissionRequestInt,
-    MissionRequestList,
     MissionResult,
 )
-from uavpath_mission.mission.items import MissionItem
 
 R = MissionResult
 GCS = (255, 190)
 VEH = (1, 1)
 
 
-def make_items(n: int, mission_type: int = 0) -> list[MissionItem]:
-    command = {0: 16, 1: 5001, 2: 5100}[mission_type]
-    return [MissionItem(seq=i, frame=6, command=command, param1=float(i % 3), param4=math.nan if i % 2 else 0.0,
-                        x=473_977_000 + 37 * i, y=85_455_000 - 11 * i, z=30.0 + 0.5 * i,
-                        current=int(i == 0), mission_type=mission_type) for i in range(n)]
-
-
 def same_list(a, b) -> bool:
     return len(a) == len(b) and all(x.same_as(y) for x, y in zip(a, b))
-
-
-class FakeVehicle:
-    """A scripted autopilot: ArduPilot-like (item by item, INVALID_SEQUENCE acks) or PX4-like (atomic)."""
-
-    def __init__(self, *, sysid=1, legacy=False, atomic=False, refuse_at=None, early_ack_after=None,
-                 silent=False, refuse_clear=None, command_result=None, ack_commands=True, stored=None,
-                 retry_s=1.0, give_up_s=8.0):
-        self.sysid, self.legacy, self.atomic = sysid, legacy, atomic
-        self.refuse_at, self.early_ack_after, self.silent = refuse_at, early_ack_after, silent
-        self.refuse_clear, self.command_result, self.ack_commands = refuse_clear, command_result, ack_commands
-        self.retry_s, self.give_up_s = retry_s, give_up_s
-        self.store = {0: [], 1: [], 2: []}
-        self.store.update({k: list(v) for k, v in (stored or {}).items()})
-        self.rx = None  # the upload being received
-        self.completed = None  # (mission_type, count) of the last finished upload
-        self.current = 0
-
-    @property
-    def deadline_s(self):
-        return self.rx["deadline"] if self.rx else None
-
-    def _to(self, m):
-        return Address(self.sysid, 1, m.addr.src_system, m.addr.src_component)
-
-    def _request(self):
-        cls = MissionRequest if self.legacy else MissionRequestInt
-        return cls(self.rx["reply"], self.rx["next"], self.rx["mt"])
-
-    def receive(self, m, now):
-        if self.silent or m.addr.target_system not in (0, self.sysid):
-            return []
-        to = self._to(m)
-        if isinstance(m, MissionCount):
-            if self.rx is None:
-                self.rx = {"mt": m.mission_type, "count": m.count, "next": 0, "buf": [], "reply": to, "last": now}
-                if not self.atomic:
-                    self.store[m.mission_type] = self.store[m.mission_type][:m.count]
-            self.rx["deadline"] = now + self.retry_s
-            return [self._request()]
-        if isinstance(m, MissionItemInt):
-            return self._item(m.item, to, now)
-        if isinstance(m, MissionAck):
-            self.rx = None
-            return []
-        if isinstance(m, MissionRequestList):
-            return [MissionCount(to, len(self.store[m.mission_type]), m.mission_type)]
-        if isinstance(m, MissionRequestInt):
-            items = self.store[m.mission_type]
-            return [MissionItemInt(to, items[m.seq])] if 0 <= m.seq < len(items) else [MissionAck(to, R.ERROR, m.mission_type)]
-        if isinstance(m, MissionClearAll):
-            if self.refuse_clear is not None:
-                return [MissionAck(to, self.refuse_clear, m.mission_type)]
-            for mt in (self.store if m.mission_type == 255 else [m.mission_type]):
-                self.store[mt] = []
-            return [MissionAck(to, R.ACCEPTED, m.mission_type)]
-        if isinstance(m, CommandLong) and m.command == 224:
-            seq = int(m.params[0])
-            if self.command_result is not None:
-                return [CommandAck(to, 224, self.command_result)]
-            if not 0 <= seq < len(self.store[0]):
-                return [CommandAck(to, 224, 4)]
-            self.current = seq
-            out = [CommandAck(to, 224, 0)] if self.ack_commands else []
-            return out + [MissionCurrent(Address(self.sysid, 1), seq, len(self.store[0]))]
-        return []
-
-    def _item(self, item, to, now):
-        mt = item.mission_type
-        rx = self.rx
-        if rx is None or rx["mt"] != mt:
-            if self.completed == (mt, item.seq + 1):  # the last item again: the ACK was lost (PX4 re-acks)
-                return [MissionAck(to, R.ACCEPTED, mt)]
-            return []
-        if item.seq != rx["next"]:
-            return [] if self.atomic else [MissionAck(to, R.INVALID_SEQUENCE, mt)]
-        if self.refuse_at is not None and item.seq == self.refuse_at[0]:
-            self.rx = None
-            return [MissionAck(to, self.refuse_at[1], mt)]
-        if self.atomic:
-            rx["buf"].append(item)
-        elif item.seq < len(self.store[mt]):
-            self.store[mt][item.seq] = item
-        else:
-            self.store[mt].append(item)
-        rx["next"] += 1
-        rx["last"], rx["deadline"] = now, now + self.retry_s
-        if self.early_ack_after == rx["next"]:
-            self.rx = None
-            return [MissionAck(to, R.ACCEPTED, mt)]
-        if rx["next"] == rx["count"]:
-            if self.atomic:
-                self.store[mt] = rx["buf"]
-            self.rx, self.completed = None, (mt, rx["count"])
-            return [MissionAck(to, R.ACCEPTED, mt)]
-        return [self._request()]
-
-    def poll(self, now):
-        rx = self.rx
-        if rx is None or now < rx["deadline"]:
-            return []
-        if now - rx["last"] >= self.give_up_s:
-            self.rx = None
-            return [MissionAck(rx["reply"], R.OPERATION_CANCELLED, rx["mt"])]
-        rx["deadline"] = now + self.retry_s
-        return [self._request()]
-
-
-class Loopback:
-    """Both directions of a link: drops, duplicates, and delivers after a jittered delay (so reorders)."""
-
-    def __init__(self, rng=None, loss=0.0, dup=0.0, delay=(0.01, 0.01)):
-        self.rng, self.loss, self.dup, self.delay = rng, loss, dup, delay
-        self.queue, self.counter = [], itertools.count()
-
-    def send(self, messages, to, now):
-        for m in messages:
-            copies = 2 if self.rng and self.rng.random() < self.dup else 1
-            for _ in range(copies):
-                if self.rng and self.rng.random() < self.loss:
-                    continue
-                t = now + (self.rng.uniform(*self.delay) if self.rng else self.delay[0])
-                heapq.heappush(self.queue, (t, next(self.counter), to, m))
-
-    def next_time(self):
-        return self.queue[0][0] if self.queue else None
-
-    def due(self, now):
-        while self.queue and self.queue[0][0] <= now:
-            _, _, to, m = heapq.heappop(self.queue)
-            yield to, m
 
 
 def run(client, vehicle, link=None, t_max=2000.0):

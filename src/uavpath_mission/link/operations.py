@@ -22,6 +22,9 @@ from .machine import Machine, Outcome, Timing
 from .messages import GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER, MAV_TYPE_GCS, Address, Autopilot, Heartbeat
 
 HEARTBEAT_WAIT_S = 5.0
+# A download that timed out is started again from MISSION_REQUEST_LIST: a vehicle may stop
+# answering an item it was asked for too often on a lossy link (MAVSDK's server does after 5).
+DOWNLOAD_ATTEMPTS = 3
 # Vehicles store params and z as float32: compare them to float32 precision, x/y exactly.
 Z_TOL_M = 1e-3
 PARAM_REL_TOL = 1e-6
@@ -65,7 +68,9 @@ def find_vehicle(transport: Transport, options: LinkOptions, name: str = "the li
     try:
         hb = wait_for_vehicle(transport, timeout_s=options.heartbeat_wait_s, heartbeat=_gcs_heartbeat(options))
     except LinkError as exc:
-        raise LinkError(f"{name}: {exc}") from None
+        rejected = getattr(transport, "rejected_unsigned", 0)
+        why = f" ({rejected} packets were dropped for a missing or wrong signature)" if rejected else ""
+        raise LinkError(f"{name}: {exc}{why}") from None
     firmware = options.firmware
     if firmware is None:
         if hb.autopilot == Autopilot.ARDUPILOTMEGA:
@@ -99,7 +104,10 @@ LISTS = (("mission", MissionType.MISSION), ("fence", MissionType.FENCE), ("rally
 
 def download_list(transport: Transport, vehicle: Vehicle, options: LinkOptions, mission_type: int,
                   name: str = "the link") -> tuple[MissionItem, ...]:
-    outcome = _drive(DownloadClient(**_kw(vehicle, options, mission_type)), transport, options)
+    for _ in range(DOWNLOAD_ATTEMPTS):
+        outcome = _drive(DownloadClient(**_kw(vehicle, options, mission_type)), transport, options)
+        if outcome.ok or outcome.result is not None:  # done, or the vehicle said no: no retry
+            break
     if not outcome.ok:
         raise LinkError(f"{name}: download of the {MissionType(mission_type).name.lower()} list failed: "
                         f"{outcome.message}")
@@ -121,7 +129,10 @@ def upload_plan(transport: Transport, plan: MissionPlan, options: LinkOptions = 
         client = UploadClient(items, **_kw(vehicle, options, mission_type))
         report = None if progress is None else (lambda m, n=list_name: progress(f"upload {n}", *m.progress))
         outcome = _drive(client, transport, options, report)
-        if not outcome.ok:
+        # Every item was asked for but the final ACK never came (lost, and some vehicles, MAVSDK's
+        # server among them, do not ack a resent last item): the download below decides.
+        ack_lost = outcome.result is None and outcome.sent_items == len(items)
+        if not outcome.ok and not ack_lost:
             raise LinkError(f"{name}: {list_name} upload failed: {outcome.message}; "
                             f"{_holds(outcome, len(items), vehicle)}")
         back = download_list(transport, vehicle, options, mission_type, name)
