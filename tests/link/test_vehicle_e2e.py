@@ -188,6 +188,7 @@ def _lossy_upload(file: Path, firmware: Firmware, loss: float, seed: int, extra:
             v.close()
 
 
+SLOW_LINK = ("--timeout", "3")
 LOSSY_20 = [("fig08_circles_2d", "ardupilot", 1), ("fig09_apf_2d", "px4", 2), ("fig10_apf_trap_2d", "ardupilot", 3),
             ("fig11_spheres_3d", "px4", 4), ("fig12_terrain_3d", "ardupilot", 5)]
 LOSSY_70 = [("fig08_circles_2d", "ardupilot", 11), ("fig09_apf_2d", "px4", 12), ("fig12_terrain_3d", "px4", 13)]
@@ -198,8 +199,10 @@ def lossy_runs(exports):
     """All lossy uploads at once, each on its own proxy and vehicle: {(loss, scenario, firmware, seed): future}."""
     cases = [(0.2, *c) for c in LOSSY_20] + [(0.7, *c) for c in LOSSY_70]
     with ThreadPoolExecutor(max_workers=len(cases)) as pool:
+        # A lossy radio link gets the slow-link settings the CLI offers (--timeout 3: item re-requests
+        # every 0.5 s), so scheduling delays of 8 vehicles on 2 cores are not mistaken for loss.
         futures = {(loss, name, fw, seed): pool.submit(_lossy_upload, exports[(name, fw)], Firmware(fw), loss, seed,
-                                                       FAST_FAIL if loss > 0.5 else ())
+                                                       FAST_FAIL if loss > 0.5 else SLOW_LINK)
                    for loss, name, fw, seed in cases}
         yield futures
 

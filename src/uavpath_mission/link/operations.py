@@ -19,12 +19,22 @@ from ..mission.items import Firmware, MissionItem, MissionPlan, MissionType
 from .client import ClearClient, DownloadClient, UploadClient
 from .driver import Transport, run, wait_for_vehicle
 from .machine import Machine, Outcome, Timing
-from .messages import GCS_SYSTEM_ID, MAV_COMP_ID_MISSIONPLANNER, MAV_TYPE_GCS, Address, Autopilot, Heartbeat
+from .messages import (
+    GCS_SYSTEM_ID,
+    MAV_COMP_ID_MISSIONPLANNER,
+    MAV_TYPE_GCS,
+    Address,
+    Autopilot,
+    Heartbeat,
+    MissionResult,
+)
 
 HEARTBEAT_WAIT_S = 5.0
-# A download that timed out is started again from MISSION_REQUEST_LIST: a vehicle may stop
-# answering an item it was asked for too often on a lossy link (MAVSDK's server does after 5).
-DOWNLOAD_ATTEMPTS = 3
+# A transfer that died of silence (or that the vehicle cancelled after its own retries) is started
+# again from the beginning: on a lossy link a vehicle may give up (MAVSDK's server stops after
+# about 5 repeated requests in one transfer, so at 20 % loss a 14-item list often needs a second
+# or third go). A refusal (an error ACK naming an item) is final.
+TRANSFER_ATTEMPTS = 6
 # Vehicles store params and z as float32: compare them to float32 precision, x/y exactly.
 Z_TOL_M = 1e-3
 PARAM_REL_TOL = 1e-6
@@ -104,9 +114,11 @@ LISTS = (("mission", MissionType.MISSION), ("fence", MissionType.FENCE), ("rally
 
 def download_list(transport: Transport, vehicle: Vehicle, options: LinkOptions, mission_type: int,
                   name: str = "the link") -> tuple[MissionItem, ...]:
-    for _ in range(DOWNLOAD_ATTEMPTS):
+    for attempt in range(TRANSFER_ATTEMPTS):
+        if attempt:
+            time.sleep(options.timing.timeout_s)  # let the vehicle's own transfer time out first
         outcome = _drive(DownloadClient(**_kw(vehicle, options, mission_type)), transport, options)
-        if outcome.ok or outcome.result is not None:  # done, or the vehicle said no: no retry
+        if outcome.ok or not _vehicle_gave_up(outcome):
             break
     if not outcome.ok:
         raise LinkError(f"{name}: download of the {MissionType(mission_type).name.lower()} list failed: "
@@ -126,12 +138,16 @@ def upload_plan(transport: Transport, plan: MissionPlan, options: LinkOptions = 
         items = tuple(replace(it, mission_type=mission_type) for it in getattr(plan, list_name))
         if not items:
             continue
-        client = UploadClient(items, **_kw(vehicle, options, mission_type))
         report = None if progress is None else (lambda m, n=list_name: progress(f"upload {n}", *m.progress))
-        outcome = _drive(client, transport, options, report)
-        # Every item was asked for but the final ACK never came (lost, and some vehicles, MAVSDK's
-        # server among them, do not ack a resent last item): the download below decides.
-        ack_lost = outcome.result is None and outcome.sent_items == len(items)
+        for attempt in range(TRANSFER_ATTEMPTS):
+            if attempt:
+                time.sleep(options.timing.timeout_s)  # let the vehicle's side of the transfer time out
+            outcome = _drive(UploadClient(items, **_kw(vehicle, options, mission_type)), transport, options, report)
+            # Every item was asked for but the final ACK never came (lost, and some vehicles, MAVSDK's
+            # server among them, do not ack a resent last item): the download below decides.
+            ack_lost = outcome.result is None and outcome.sent_items == len(items)
+            if outcome.ok or ack_lost or not _vehicle_gave_up(outcome):
+                break
         if not outcome.ok and not ack_lost:
             raise LinkError(f"{name}: {list_name} upload failed: {outcome.message}; "
                             f"{_holds(outcome, len(items), vehicle)}")
@@ -143,6 +159,11 @@ def upload_plan(transport: Transport, plan: MissionPlan, options: LinkOptions = 
         if progress is not None:
             progress(f"verified {list_name}", len(items), len(items))
     return UploadReport(vehicle, counts, time.monotonic() - started)
+
+
+def _vehicle_gave_up(outcome: Outcome) -> bool:
+    """Silence, or the vehicle cancelled: worth a fresh start. An error ACK naming a problem is not."""
+    return outcome.result is None or outcome.result == MissionResult.OPERATION_CANCELLED
 
 
 def _holds(outcome: Outcome, total: int, vehicle: Vehicle) -> str:
