@@ -17,7 +17,8 @@ ALLOWED = {
     "scenario": {"geo", "world", "planning"},  # planner names come from the registry
     "mission": {"geo", "world"},  # never planning: it takes a path as an array
     "link": {"mission", "geo"},  # protocol and transports: items only, never planning/world/core
-    "cli": {"core", "geo", "world", "planning", "safety", "scenario", "mission", "link"},
+    "sim": {"link", "mission", "geo"},
+    "cli": {"core", "geo", "world", "planning", "safety", "scenario", "mission", "link", "sim"},
 }
 EXTERNAL_FORBIDDEN = {"core": {"pyproj", "pymavlink", "mavsdk"}}
 

@@ -167,6 +167,10 @@ def vehicle_to_gcs_messages():
         m.CommandAck(a, command=224, result=0),
         m.StatusText(b, severity=6, text="Mission upload timeout"),
         m.StatusText(b, severity=3, text="x" * 50),
+        m.GlobalPositionInt(b, time_boot_ms=123_456, lat=-353632610, lon=1491652300, alt_mm=614_250,
+                            relative_alt_mm=30_250, vx=-250, vy=1000, vz=-300, hdg=35_999),
+        m.GlobalPositionInt(b, time_boot_ms=0, lat=900000000, lon=-1800000000, alt_mm=-2_000,
+                            relative_alt_mm=0, vx=0, vy=0, vz=0, hdg=65535),
     ] + [m.MissionItemInt(a, item) for item in ITEMS]
 
 
@@ -181,6 +185,8 @@ def gcs_to_vehicle_messages():
         m.MissionAck(a, result=0, mission_type=2),
         m.MissionRequestInt(a, seq=1),
         m.CommandLong(a, command=224, params=(3.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0), confirmation=2),
+        m.CommandLong(a, command=400, params=(1.0, 21196.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
+        m.CommandLong(a, command=176, params=(1.0, 4.0, 4.0, 0.0, 0.0, 0.0, 0.0)),
     ] + [m.MissionItemInt(a, item) for item in ITEMS]
 
 

@@ -23,6 +23,7 @@ from ..mission.items import Cmd, FenceCircle, FencePolygon, Firmware, MissionPla
 from .args import positive_int
 from .exit_codes import ExitCode
 from .show_cmd import WAYPOINT_SUFFIXES, read_mission_file
+from .sim_cmd import embedded_args, is_sim, sim_connection
 
 BACKENDS = ("pymavlink", "mavsdk")
 
@@ -32,7 +33,8 @@ def add_link_arguments(p: argparse.ArgumentParser, *, connect_flag: str = "--con
     g = p.add_argument_group("link")
     g.add_argument(connect_flag, dest="connect", type=_connection, required=required, metavar="CONN",
                    help="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, a serial device[,BAUD], or "
-                        "MAVSDK's udp://, udpin://, udpout://, tcp://, serial://")
+                        "MAVSDK's udp://, udpin://, udpout://, tcp://, serial://, or sim[:PROFILE] for an "
+                        "embedded mock vehicle (no hardware)")
     g.add_argument("--signing-key", type=_key, metavar="KEY",
                    help="MAVLink 2 signing: 64 hex digits, or a passphrase (hashed with SHA-256)")
     g.add_argument("--backend", choices=BACKENDS, default="pymavlink", help="protocol implementation")
@@ -65,6 +67,8 @@ def add_parsers(sub) -> None:
 
 
 def _connection(text: str) -> Connection:
+    if is_sim(text):
+        return sim_connection(text)
     try:
         return parse_connection(text)
     except InputError as exc:
@@ -119,6 +123,12 @@ class _Bar:
 
 def upload(plan: MissionPlan, args: argparse.Namespace, stderr: TextIO) -> dict[str, Any]:
     """Upload ``plan`` over ``args.connect`` and verify it; the summary, or LinkError."""
+    if args.connect.kind == "sim":  # an embedded mock vehicle instead of a link
+        firmware = Firmware(args.link_firmware) if args.link_firmware else plan.firmware
+        with embedded_args(args, stderr, firmware=firmware, home=plan.home) as sim_args:
+            summary = upload(plan, sim_args, stderr)
+        return {**summary, "connection": f"{args.connect.text} (embedded mock vehicle, no hardware)",
+                "simulated": True}
     conn = args.connect
     if args.backend == "mavsdk":
         from ..link.mavsdk_link import upload_plan_mavsdk
@@ -161,6 +171,9 @@ def _report(stdout: TextIO, as_json: bool, summary: dict[str, Any], line: str) -
 
 
 def run_download(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
+    if args.connect.kind == "sim":
+        with embedded_args(args, stderr, firmware=Firmware(args.link_firmware or "ardupilot")) as sim_args:
+            return run_download(sim_args, stdout, stderr)
     suffix = args.output.suffix.lower()
     if suffix != ".plan" and suffix not in WAYPOINT_SUFFIXES:
         raise InputError(f"-o {args.output}: the file must end in .plan or .waypoints")
@@ -213,6 +226,9 @@ def _plan_of(lists, firmware: Firmware) -> MissionPlan:
 
 
 def run_clear(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
+    if args.connect.kind == "sim":
+        with embedded_args(args, stderr, firmware=Firmware(args.link_firmware or "ardupilot")) as sim_args:
+            return run_clear(sim_args, stdout, stderr)
     conn = args.connect
     if args.backend == "mavsdk":
         from ..link.mavsdk_link import clear_mavsdk

@@ -7,7 +7,7 @@ import sys
 from typing import TextIO
 
 from ..errors import InputError, UavpathError
-from . import compare_cmd, link_cmd, plan_cmd, show_cmd, tune_cmd
+from . import compare_cmd, link_cmd, plan_cmd, show_cmd, sim_cmd, tune_cmd
 from .exit_codes import ExitCode
 
 
@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     tune_cmd.add_parser(sub)
     show_cmd.add_parser(sub)
     link_cmd.add_parsers(sub)
+    sim_cmd.add_parser(sub)
     return parser
 
 

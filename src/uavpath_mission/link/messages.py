@@ -194,6 +194,27 @@ class StatusText:
     text: str
 
 
+@dataclass(frozen=True)
+class GlobalPositionInt:
+    """GLOBAL_POSITION_INT (broadcast): where the vehicle is and how fast it moves.
+
+    ``lat``/``lon`` degrees x 1e7; ``alt_mm`` AMSL and ``relative_alt_mm`` above home, millimetres;
+    ``vx`` north, ``vy`` east, ``vz`` down, cm/s; ``hdg`` heading in centidegrees [0, 35999]
+    (65535 unknown); ``time_boot_ms`` since the vehicle booted.
+    """
+
+    addr: Address
+    time_boot_ms: int
+    lat: int
+    lon: int
+    alt_mm: int
+    relative_alt_mm: int
+    vx: int = 0
+    vy: int = 0
+    vz: int = 0
+    hdg: int = 65535
+
+
 Message = Union[Heartbeat, MissionCount, MissionRequestInt, MissionRequest, MissionItemInt, MissionAck,
                 MissionRequestList, MissionClearAll, MissionSetCurrent, MissionCurrent, MissionItemReached,
-                CommandLong, CommandAck, StatusText]
+                CommandLong, CommandAck, StatusText, GlobalPositionInt]

@@ -112,6 +112,9 @@ def _encode(mav, msg: m.Message):
         return mav.command_ack_encode(msg.command, msg.result, target_system=ts, target_component=tc)
     if isinstance(msg, m.StatusText):
         return mav.statustext_encode(msg.severity, msg.text.encode("utf-8")[:50])
+    if isinstance(msg, m.GlobalPositionInt):
+        return mav.global_position_int_encode(msg.time_boot_ms, msg.lat, msg.lon, msg.alt_mm, msg.relative_alt_mm,
+                                              msg.vx, msg.vy, msg.vz, msg.hdg)
     raise TypeError(f"cannot send {type(msg).__name__}")
 
 
@@ -152,4 +155,7 @@ def _decode(raw) -> m.Message | None:
     if kind == "STATUSTEXT":
         text = raw.text if isinstance(raw.text, str) else raw.text.decode("utf-8", "replace")
         return m.StatusText(addr, raw.severity, text.rstrip("\x00"))
+    if kind == "GLOBAL_POSITION_INT":
+        return m.GlobalPositionInt(addr, raw.time_boot_ms, raw.lat, raw.lon, raw.alt, raw.relative_alt,
+                                   raw.vx, raw.vy, raw.vz, raw.hdg)
     return None

@@ -1,0 +1,1 @@
+"""A simulated vehicle for tests and dry runs: ``vehicle.MockVehicle`` (sans-IO, fake-time friendly)."""
