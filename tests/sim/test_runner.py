@@ -395,24 +395,24 @@ def test_a_reboot_or_a_dying_link_is_never_a_false_success(uploads, name):
         assert r.run.err.startswith("error: ") and len(r.run.err.splitlines()) == 1, r.run.err
     if name.startswith("reboot"):
         assert r.runner.rebooted and any("rebooted after 3 upload items" in e for e in r.runner.events)
-        held = r.runner.server.lists["mission"]
-        if r.runner.vehicle.firmware is Firmware.PX4:
-            assert held == ()  # atomic storage: the old (empty) mission
-        else:
-            assert same(held, r.expected["mission"][:3])  # itemwise: the 3 items taken before the reboot
         if r.run.code == 1:
+            # Gave up before the vehicle came back: it holds what its storage kept of the transfer.
+            held = r.runner.server.lists["mission"]
+            if r.runner.vehicle.firmware is Firmware.PX4:
+                assert held == ()  # atomic storage: the old (empty) mission
+            else:
+                assert same(held, r.expected["mission"][:3])  # itemwise: the 3 items taken before the reboot
             assert "upload failed" in r.run.err or "not verified" in r.run.err, r.run.err
 
 
-def test_after_its_reboot_the_vehicle_answers_again(plan_file):
+def test_an_upload_started_again_after_the_reboot_verifies(plan_file):
+    """The uploader starts a transfer that died of silence again; once the vehicle is back it verifies."""
     runner, conn = mock(Firmware.ARDUPILOT, load_profile("reboot-mid-upload"))
     try:
-        first = cli("upload", plan_file, "--connect", conn, *FAST_FAIL)
-        time.sleep(max(0.0, 3.2 - first.seconds))  # the rest of the reboot's silence
-        second = cli("upload", plan_file, "--connect", conn, *FAST_FAIL)
+        run = cli("upload", plan_file, "--connect", conn)  # default timing: 1.5 s x 6 outlasts the 3 s silence
     finally:
         runner.stop()
-    assert first.code == 1 and second.code == 0, (first.err, second.err)
+    assert run.code == 0, run.err
     assert holds_exactly(runner, sent_lists(plan_file, Firmware.ARDUPILOT))
     assert sum("rebooted" in e for e in runner.events) == 1
 
