@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 
 from ..errors import InputError
+from ..link.connections import Connection, parse_connection
+from ..link.signing import signing_key
 
 
 def positive_int(minimum: int, maximum: int | None = None):
@@ -39,3 +41,19 @@ def check_out_dir(path: Path | None) -> None:
         raise InputError(f"--out {path}: exists and is not a folder")
     if path is not None and path.parent != path and path.parent.exists() and not path.parent.is_dir():
         raise InputError(f"--out {path}: {path.parent} is not a folder")
+
+
+def connection_arg(text: str) -> Connection:
+    """A connection string (pymavlink or MAVSDK spelling), checked while the options are parsed."""
+    try:
+        return parse_connection(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def signing_key_arg(text: str) -> bytes:
+    """64 hex digits, or a passphrase hashed with SHA-256."""
+    try:
+        return signing_key(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None

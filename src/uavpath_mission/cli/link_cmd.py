@@ -15,12 +15,11 @@ from typing import Any, TextIO
 from ..errors import InputError
 from ..files import write_atomic
 from ..geo.frames import Home
-from ..link.connections import Connection, parse_connection
+from ..link.connections import Connection
 from ..link.machine import Timing
-from ..link.signing import signing_key
 from ..mission import qgc_plan, wpl
 from ..mission.items import Cmd, FenceCircle, FencePolygon, Firmware, MissionPlan
-from .args import positive_int
+from .args import connection_arg, positive_int, signing_key_arg
 from .exit_codes import ExitCode
 from .show_cmd import WAYPOINT_SUFFIXES, read_mission_file
 from .sim_cmd import embedded_args, is_sim, sim_connection
@@ -35,7 +34,7 @@ def add_link_arguments(p: argparse.ArgumentParser, *, connect_flag: str = "--con
                    help="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, a serial device[,BAUD], or "
                         "MAVSDK's udp://, udpin://, udpout://, tcp://, serial://, or sim[:PROFILE] for an "
                         "embedded mock vehicle (no hardware)")
-    g.add_argument("--signing-key", type=_key, metavar="KEY",
+    g.add_argument("--signing-key", type=signing_key_arg, metavar="KEY",
                    help="MAVLink 2 signing: 64 hex digits, or a passphrase (hashed with SHA-256)")
     g.add_argument("--backend", choices=BACKENDS, default="pymavlink", help="protocol implementation")
     g.add_argument("--timeout", type=_seconds, default=Timing().timeout_s, metavar="S",
@@ -69,17 +68,7 @@ def add_parsers(sub) -> None:
 def _connection(text: str) -> Connection:
     if is_sim(text):
         return sim_connection(text)
-    try:
-        return parse_connection(text)
-    except InputError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def _key(text: str) -> bytes:
-    try:
-        return signing_key(text)
-    except InputError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+    return connection_arg(text)
 
 
 def _seconds(text: str) -> float:

@@ -17,12 +17,11 @@ from typing import TextIO
 
 from ..errors import InputError, LinkError
 from ..geo.frames import Home
-from ..link.connections import Connection, parse_connection
-from ..link.signing import signing_key
+from ..link.connections import Connection
 from ..mission.items import Firmware
 from ..sim.faults import load_profile
 from ..sim.runner import MockRunner, embedded
-from .args import positive_int
+from .args import connection_arg, positive_int, signing_key_arg
 from .exit_codes import ExitCode
 
 SIM = "sim"
@@ -34,7 +33,7 @@ POLL_S = 0.1
 
 def add_parser(sub) -> None:
     p = sub.add_parser("sim", help="run a mock vehicle (mission protocol, optional faults) until interrupted")
-    p.add_argument("--listen", required=True, type=_connection, metavar="CONN",
+    p.add_argument("--listen", required=True, type=connection_arg, metavar="CONN",
                    help="where the vehicle talks, e.g. udpin:0.0.0.0:14550 (a ground station then connects "
                         "with udpout:HOST:14550) or udpout:HOST:PORT to a listening ground station")
     p.add_argument("--firmware", choices=[f.value for f in Firmware], default=Firmware.ARDUPILOT.value,
@@ -42,7 +41,7 @@ def add_parser(sub) -> None:
     p.add_argument("--profile", default="clean", metavar="NAME|FILE",
                    help="fault profile: a name from sitl_fixtures/ (clean, lossy-radio-20, lossy-radio-70, "
                         "flaky-nack, reboot-mid-upload, silent) or a .toml file (default clean)")
-    p.add_argument("--require-signing", type=_key, metavar="KEY",
+    p.add_argument("--require-signing", type=signing_key_arg, metavar="KEY",
                    help="MAVLink 2 signing: drop unsigned or wrongly signed packets (64 hex digits or a passphrase)")
     p.add_argument("--capacity", type=positive_int(0, MAX_CAPACITY), default=700, metavar="N",
                    help="items per list the vehicle stores (default 700)")
@@ -50,20 +49,6 @@ def add_parser(sub) -> None:
                    help="home position, degrees and metres AMSL (default 47.397742,8.545594,488)")
     p.add_argument("--duration", type=_duration, metavar="S", help="stop after S seconds (default: until Ctrl-C)")
     p.set_defaults(run=run)
-
-
-def _connection(text: str) -> Connection:
-    try:
-        return parse_connection(text)
-    except InputError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def _key(text: str) -> bytes:
-    try:
-        return signing_key(text)
-    except InputError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _home(text: str) -> Home:
