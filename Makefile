@@ -20,7 +20,7 @@ $(VENV)/.installed-test: $(VENV)/.installed
 	touch $@
 
 demo: $(VENV)/.installed
-	$(BIN)/uavpath-mission plan $(DEMO_SCENARIO) --seed 1 --out out/demo --upload sim
+	$(BIN)/uavpath-mission plan $(DEMO_SCENARIO) --seed 1 --out out/demo --upload sim --fly
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest

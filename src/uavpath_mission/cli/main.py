@@ -7,7 +7,7 @@ import sys
 from typing import TextIO
 
 from ..errors import InputError, UavpathError
-from . import compare_cmd, link_cmd, plan_cmd, show_cmd, sim_cmd, tune_cmd
+from . import compare_cmd, fly_cmd, link_cmd, plan_cmd, show_cmd, sim_cmd, tune_cmd  # fly_cmd: the fly command
 from .exit_codes import ExitCode
 
 
@@ -27,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     show_cmd.add_parser(sub)
     link_cmd.add_parsers(sub)
     sim_cmd.add_parser(sub)
+    fly_cmd.add_parser(sub)  # fly: arm, start, follow, check the track
     return parser
 
 

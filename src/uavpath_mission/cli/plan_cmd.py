@@ -22,6 +22,7 @@ from ..scenario.load import (
     load_scenario,
 )
 from ..world.decomposition import decompose
+from . import fly_cmd  # --fly
 from .args import check_out_dir, check_plot_target, positive_int
 from .exit_codes import ExitCode
 from .export import add_export_arguments, build_export, export_summary, write_export
@@ -48,6 +49,8 @@ def add_parser(sub) -> None:
     add_export_arguments(p)
     # The vehicle's flavour comes from its heartbeat; --firmware (the export's) when it says neither.
     add_link_arguments(p, connect_flag="--upload", required=False, firmware_flag=None)
+    p.add_argument("--fly", action="store_true",  # --fly: after the verified upload, fly and check the track
+                   help="with --upload: then arm, fly the mission and check the flown track (fly command)")
     p.set_defaults(run=run)
 
 
@@ -56,6 +59,8 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
     check_out_dir(args.out)
     if args.cells_level > 4:
         raise InputError(f"--cells-level {args.cells_level}: levels are 1 to 4")
+    if args.fly and args.connect is None:  # --fly
+        raise InputError("--fly needs --upload CONN (the vehicle to fly)")
     scenario = load_scenario(args.scenario)
     cfg = scenario.planner
     overrides = {"algorithm": args.algorithm, "seed": args.seed, "iterations": args.iterations,
@@ -106,7 +111,11 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
     if export is not None and args.connect is not None:
         # Only a validated path that became a checked mission gets here; upload() verifies it.
         try:
-            summary["upload"] = upload(export.plan, args, stderr)
+            if args.fly:  # --fly: upload, verify, then fly on the same link (time limit: 2x the budget + 60 s)
+                summary["upload"], summary["fly"] = fly_cmd.upload_and_fly(
+                    export.plan, scenario, args, stderr, 2.0 * export.budget.flight_time_s + 60.0)
+            else:
+                summary["upload"] = upload(export.plan, args, stderr)
         except LinkError as exc:
             upload_error = str(exc)
             summary["upload_error"] = upload_error
@@ -114,6 +123,8 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         stdout.write(json.dumps(summary) + "\n")
     else:
         stdout.write(summary_table(summary))
+        if summary.get("fly"):  # --fly
+            stdout.write(f"fly  {fly_cmd.fly_line(summary['fly'])}\n")
     if result.stuck_at is not None:
         where = ", ".join(f"{c:.2f}" for c in result.stuck_at)
         stderr.write(f"error: {scenario.source}: {result.planner} is stuck in a local minimum at ({where})\n")
@@ -127,5 +138,8 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         return ExitCode.FAILED
     if upload_error is not None:
         stderr.write(f"error: {upload_error}\n")
+        return ExitCode.FAILED
+    if summary.get("fly") and fly_cmd.fly_problem(summary["fly"]):  # --fly: the flown track was rejected
+        stderr.write(f"error: {scenario.source}: {fly_cmd.fly_problem(summary['fly'])}\n")
         return ExitCode.FAILED
     return ExitCode.OK

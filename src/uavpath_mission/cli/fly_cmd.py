@@ -1,0 +1,149 @@
+"""``fly --connect CONN [--scenario S]`` (and ``plan --upload CONN --fly``): fly the stored mission;
+with a scenario the independent validator checks the flown track (ENU around its home) against its
+world: exit 1 when it rejects the track, with the first violation."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from typing import Any, TextIO
+
+import numpy as np
+
+from ..errors import InputError
+from ..geo.frames import Home, LocalFrame
+from ..safety.validator import validate_path
+from ..scenario.load import load_scenario
+from ..scenario.model import Scenario
+from .exit_codes import ExitCode
+from .link_cmd import _Bar, _options, add_link_arguments, upload
+from .sim_cmd import embedded_args
+from .study import limits_of
+
+DEFAULT_TIME_LIMIT_S = 600.0
+AMSL_FRAMES, AMSL_OR_RELATIVE = frozenset({0, 5}), frozenset({0, 3, 5, 6})
+SAME_POINT_M = 0.02  # samples this close are one point; a sample this close to a chord lies on it
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("fly", help="arm, start the vehicle's mission, follow it, and check the flown track")
+    add_link_arguments(p)
+    p.add_argument("--scenario", help="scenario file: check the flown track against its world")
+    p.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT_S, metavar="S", help="give up after S s")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
+    if args.connect.kind == "sim":
+        raise InputError("fly --connect sim: an embedded mock vehicle starts with no mission; use "
+                         "`plan SCENARIO --upload sim --fly`, or run `sim --listen` and upload to it first")
+    if not (math.isfinite(args.time_limit) and args.time_limit > 0):
+        raise InputError(f"--time-limit {args.time_limit}: must be a number of seconds > 0")
+    scenario = load_scenario(args.scenario) if args.scenario else None
+    summary = fly(args, stderr, scenario, args.time_limit)
+    stdout.write(json.dumps(summary) + "\n" if args.json else fly_line(summary) + "\n")
+    problem = fly_problem(summary)
+    stderr.write(f"error: {problem}\n" if problem else "")
+    return ExitCode.FAILED if problem else ExitCode.OK
+
+
+def fly(args: argparse.Namespace, stderr: TextIO, scenario: Scenario | None, time_limit_s: float) -> dict[str, Any]:
+    """Fly on ``args.connect`` (a real link); the summary, or LinkError."""
+    from ..link.fly import fly_mission
+    from ..link.pymavlink_transport import PymavlinkTransport
+
+    if args.backend != "pymavlink":
+        raise InputError("fly works with --backend pymavlink only")
+    conn = args.connect
+    bar = _Bar(stderr)
+    transport = PymavlinkTransport.open(conn, signing_key=args.signing_key)
+    try:
+        report = fly_mission(transport, _options(args), time_limit_s=time_limit_s, progress=bar, name=conn.text)
+    finally:
+        bar.close()
+        transport.close()
+    summary: dict[str, Any] = {"connection": conn.text, "seconds": round(report.seconds, 3), "samples": len(
+        report.samples), "reached": list(report.reached), "landed": report.landed, "outcome": report.message}
+    if scenario is not None:
+        track = track_enu(report.samples, scenario.home, report.items, report.reached_at)
+        summary.update(check_track(track, scenario))
+    return summary
+
+
+def upload_and_fly(plan, scenario: Scenario, args: argparse.Namespace, stderr: TextIO,
+                   time_limit_s: float) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``plan --upload CONN --fly``: upload and verify, then fly on the same link (for ``sim`` the
+    same embedded mock); (upload summary, fly summary), or LinkError."""
+    if args.connect.kind != "sim":
+        return upload(plan, args, stderr), fly(args, stderr, scenario, time_limit_s)
+    with embedded_args(args, stderr, firmware=plan.firmware, home=plan.home) as sim_args:
+        up = upload(plan, sim_args, stderr)
+        flown = fly(sim_args, stderr, scenario, time_limit_s)
+    sim = {"connection": f"{args.connect.text} (embedded mock vehicle, no hardware)", "simulated": True}
+    return {**up, **sim}, {**flown, **sim}
+
+
+def track_enu(samples, home: Home, items=(), reached_at=()) -> np.ndarray:
+    """Samples -> (N, 3) ENU around ``home``, each reached item's position put in where it was reached
+    (5 Hz samples cut corners); repeats and collinear points dropped (a vertical climb is one leg)."""
+    if not samples:
+        return np.zeros((0, 3))  # the validator says what is wrong with that
+    s = np.asarray([row[1:4] for row in samples], dtype=float)
+    frame = LocalFrame(home)
+    pts = list(frame.to_enu(s[:, 0] / 1e7, s[:, 1] / 1e7, s[:, 2] / 1000.0))
+    by_seq = {it.seq: it for it in items}
+    for seq, index in sorted(reached_at, key=lambda r: r[1], reverse=True):
+        it = by_seq.get(seq)
+        if it is not None and it.has_position and (it.x, it.y) != (0, 0) and it.frame in AMSL_OR_RELATIVE \
+                and 0 < index <= len(pts):  # not above terrain: the ground under it is not known here
+            alt = float(it.z) + (0.0 if it.frame in AMSL_FRAMES else home.alt_amsl_m)
+            pts.insert(index, frame.to_enu(it.lat_deg, it.lon_deg, alt)[0])
+    kept = [pts[0]]
+    for p in pts[1:]:
+        if np.linalg.norm(p - kept[-1]) < SAME_POINT_M:
+            continue
+        kept[-1:] = [p] if len(kept) >= 2 and _on_line(kept[-2], kept[-1], p) else [kept[-1], p]
+    return np.asarray(kept)
+
+
+def _on_line(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
+    """b lies on the segment a->c, within SAME_POINT_M (exactly, for a vertical leg)."""
+    if a[0] == b[0] == c[0] and a[1] == b[1] == c[1]:
+        return (a[2] - b[2]) * (b[2] - c[2]) >= 0
+    if (a[0], a[1]) == (b[0], b[1]) or (b[0], b[1]) == (c[0], c[1]):
+        return False  # keep the exact ends of a vertical leg
+    d = c - a
+    t = float(np.dot(b - a, d) / np.dot(d, d))
+    return 0.0 < t < 1.0 and float(np.linalg.norm(a + t * d - b)) < SAME_POINT_M
+
+
+def check_track(track: np.ndarray, scenario: Scenario) -> dict[str, Any]:
+    limits = limits_of(scenario)
+    report = validate_path(track, scenario.world, limits)
+    num = {k: None if not math.isfinite(x) else round(float(x), 3) for k, x in (
+        ("length_m", report.length_m), ("min_solid_clearance_m", report.min_solid_clearance_m),
+        ("min_ground_clearance_m", report.min_ground_clearance_m))}
+    return {**num, "op_range_m": limits.op_range_m, "safety_margin_m": limits.safety_margin_m,
+            "validation": {"ok": report.ok, "violations": [v.message for v in report.violations]}}
+
+
+def fly_problem(summary: dict[str, Any]) -> str:
+    """'' unless the validator rejected the flown track: then its first violation."""
+    v = summary.get("validation")
+    if v is None or v["ok"]:
+        return ""
+    more = f" (and {len(v['violations']) - 1} more)" if len(v["violations"]) > 1 else ""
+    return f"the flown track is not valid: {v['violations'][0]}{more}"
+
+
+def fly_line(s: dict[str, Any]) -> str:
+    line = (f"flew on {s['connection']} in {s['seconds']:.1f} s: {s['outcome']}; {s['samples']} positions, "
+            f"reached items {', '.join(map(str, s['reached'])) or 'none'}")
+    if "validation" not in s:
+        return line
+    clear = ", ".join(f"{s[f'min_{k}_clearance_m']:.3f} m to {w}" for k, w in (("solid", "solids"), ("ground", "ground"))
+                      if s[f"min_{k}_clearance_m"] is not None)
+    return (line + f"; flown {s['length_m']:.2f} m of {s['op_range_m']:g} m range, {clear or 'no solids'} (margin "
+            f"{s['safety_margin_m']:g} m), validator {'accepts' if s['validation']['ok'] else 'REJECTS'} the track")

@@ -1,0 +1,214 @@
+"""Flying the stored mission: ``FlyClient`` against ``MockVehicle`` in fake time, and ``plan --upload
+sim --fly`` / ``fly --connect`` against the embedded mock on real 127.0.0.1 UDP."""
+
+from __future__ import annotations
+
+import heapq
+import io
+import itertools
+import json
+import textwrap
+
+import numpy as np
+
+from uavpath_mission.cli import fly_cmd
+from uavpath_mission.cli.main import main
+from uavpath_mission.geo.frames import Home
+from uavpath_mission.link.client import UploadClient
+from uavpath_mission.link.fly import FlyClient
+from uavpath_mission.link.messages import Address, CommandAck, CommandLong
+from uavpath_mission.mission.build import MissionPolicy, build_mission
+from uavpath_mission.mission.items import Cmd, Firmware
+from uavpath_mission.sim.runner import embedded
+from uavpath_mission.sim.vehicle import MockVehicle
+
+HOME = Home(47.397742, 8.545594, 488.0)
+PATH = np.array([[0, 0, 0], [0, 0, 10], [40, 0, 10], [40, 30, 15], [40, 30, 0]], float)
+
+
+def pump(vehicle, machine, now=10.0, t_max=300.0):
+    """Run ``machine`` against ``vehicle``; every message arrives 10 ms after it was sent."""
+    queue, n = [], itertools.count()
+
+    def send(msgs, to, t):
+        for m in msgs:
+            heapq.heappush(queue, (t + 0.01, next(n), to, m))
+
+    if vehicle._boot_s is None:
+        send(vehicle.start(now), "gcs", now)
+    send(machine.start(now), "vehicle", now)
+    while not machine.done:
+        times = [t for t in (vehicle.deadline_s, machine.deadline_s, queue[0][0] if queue else None) if t is not None]
+        now = min(times)
+        assert now < t_max, "no outcome in time"
+        while queue and queue[0][0] <= now:
+            _, _, to, m = heapq.heappop(queue)
+            if to == "vehicle":
+                send(vehicle.receive(m, now), "gcs", now)
+            elif not machine.done:
+                send(machine.receive(m, now), "vehicle", now)
+        if vehicle.deadline_s <= now:
+            send(vehicle.poll(now), "gcs", now)
+        if machine.deadline_s is not None and machine.deadline_s <= now and not machine.done:
+            send(machine.poll(now), "vehicle", now)
+    return machine.outcome, now
+
+
+def uploaded(firmware=Firmware.ARDUPILOT, end="land", path=PATH):
+    plan = build_mission(path, HOME, MissionPolicy(firmware=firmware, end=end))
+    v = MockVehicle(firmware=firmware, home=HOME)
+    out, now = pump(v, UploadClient(plan.mission))
+    assert out.ok, out.message
+    return v, plan, now
+
+
+def test_fly_client_flies_the_mission_to_completion_and_lands():
+    for firmware in Firmware:
+        v, plan, now = uploaded(firmware)
+        fly = FlyClient(time_limit_s=120.0, last_seq_is_total=firmware is Firmware.ARDUPILOT)
+        out, _ = pump(v, fly, now)
+        assert out.ok, out.message
+        assert fly.landed and not v.armed
+        nav = [it.seq for it in plan.mission if it.command in (Cmd.NAV_TAKEOFF, Cmd.NAV_WAYPOINT, Cmd.NAV_LAND)
+               and not (firmware is Firmware.ARDUPILOT and it.seq == 0)]
+        assert fly.reached == nav
+        assert len(fly.samples) > 20 and abs(fly.samples[-1][4]) < 100  # ends on the ground (relative alt, mm)
+
+
+def test_loiter_ending_stops_after_holding():
+    v, _, now = uploaded(end="loiter", path=PATH[:-1])
+    fly = FlyClient(time_limit_s=120.0, hold_s=2.0)
+    out, _ = pump(v, fly, now)
+    assert out.ok and "holding" in out.message and v.armed
+
+
+def test_time_limit_ends_the_flight_not_ok():
+    v, _, now = uploaded(end="loiter", path=PATH[:-1])
+    out, _ = pump(v, FlyClient(time_limit_s=8.0, hold_s=100.0), now)
+    assert not out.ok and "time limit" in out.message
+
+
+def test_denied_arm_and_denied_start_are_not_ok():
+    class Refuses:  # a vehicle that denies arming
+        _boot_s, deadline_s = 0.0, 1e9
+
+        def receive(self, m, now):
+            return [CommandAck(Address(1, 1, 255, 190), m.command, 2)] if isinstance(m, CommandLong) else []
+
+        def poll(self, now):
+            return []
+
+    out, _ = pump(Refuses(), FlyClient(time_limit_s=10.0))
+    assert not out.ok and "COMPONENT_ARM_DISARM (400): DENIED" in out.message
+    empty = MockVehicle(firmware=Firmware.PX4, home=HOME)  # no mission: MISSION_START is denied
+    out, _ = pump(empty, FlyClient(time_limit_s=10.0))
+    assert not out.ok and "MISSION_START (300): DENIED" in out.message
+
+
+def test_silence_retries_then_gives_up():
+    class Silent:
+        _boot_s, deadline_s = 0.0, 1e9
+        heard = 0
+
+        def receive(self, m, now):
+            self.heard += isinstance(m, CommandLong)
+            return []
+
+        def poll(self, now):
+            return []
+
+    s = Silent()
+    out, _ = pump(s, FlyClient(time_limit_s=60.0))
+    assert not out.ok and "no answer" in out.message and s.heard == 6
+
+
+SMALL = """\
+name = "tiny"
+description = "a tiny 3-D world for the fly tests"
+dimensions = 3
+start = [0.0, 0.0, 0.0]
+goal = [24.0, 20.0, 3.0]
+
+[home]
+lat_deg = 47.397742
+lon_deg = 8.545594
+alt_amsl_m = 488.0
+
+[bounds]
+min = [-2.0, -2.0, 0.0]
+max = [{xmax}, 28.0, 12.0]
+
+[[obstacles]]
+type = "sphere"
+center = [12.0, 10.0, 3.0]
+radius_m = 3.0
+
+[vehicle]
+op_range_m = 500.0
+cruise_speed_mps = 10.0
+safety_margin_m = 0.5
+
+[planner]
+algorithm = "boa"
+population = 20
+iterations = 40
+max_waypoints = 3
+seed = 1
+"""
+
+
+def run_cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    return main(argv, out, err), out.getvalue(), err.getvalue()
+
+
+def test_plan_upload_sim_fly_validates_the_flown_track(tmp_path):
+    scenario = tmp_path / "tiny.toml"
+    scenario.write_text(SMALL.format(xmax=28.0))
+    code, out, err = run_cli(["plan", str(scenario), "--out", str(tmp_path / "out"), "--upload", "sim", "--fly",
+                              "--json"])
+    assert code == 0, err
+    fly = json.loads(out)["fly"]
+    assert fly["validation"] == {"ok": True, "violations": []}, fly
+    assert fly["landed"] and fly["reached"] and fly["samples"] > 5 and fly["length_m"] > 30
+    assert fly["simulated"] and fly["min_solid_clearance_m"] >= 0.5
+    line = fly_cmd.fly_line(fly)
+    assert "landed" in line and "validator accepts the track" in line and "m to solids" in line
+
+
+def test_fly_refuses_sim_and_rejects_a_track_that_leaves_the_world(tmp_path):
+    code, _, err = run_cli(["fly", "--connect", "sim"])
+    assert code == 2 and "plan SCENARIO --upload sim --fly" in err
+    scenario = tmp_path / "tiny.toml"
+    scenario.write_text(SMALL.format(xmax=28.0))
+    code, _, err = run_cli(["plan", str(scenario), "--out", str(tmp_path / "out")])
+    assert code == 0, err
+    narrow = tmp_path / "narrow.toml"  # the same world cut off at x = 10: the mission flies out of it
+    narrow.write_text(SMALL.format(xmax=10.0).replace("[24.0, 20.0, 3.0]", "[8.0, 20.0, 3.0]"))
+    runner, conn = embedded(Firmware.ARDUPILOT, HOME)
+    try:
+        connect = ["--connect", f"udpout:{conn.host}:{conn.port}"]
+        code, _, err = run_cli(["upload", str(tmp_path / "out" / "tiny.plan"), *connect])
+        assert code == 0, err
+        code, out, err = run_cli(["fly", *connect, "--scenario", str(narrow), "--json"])
+    finally:
+        runner.stop()
+    assert code == 1, err
+    assert "the flown track is not valid" in err and "outside the bounds" in err
+    assert json.loads(out)["validation"]["ok"] is False
+
+
+def test_fly_without_a_mission_fails(tmp_path):
+    runner, conn = embedded(Firmware.PX4, HOME)
+    try:
+        code, _, err = run_cli(["fly", "--connect", f"udpout:{conn.host}:{conn.port}", "--time-limit", "5"])
+    finally:
+        runner.stop()
+    assert code == 1 and "no mission" in err
+
+
+def test_plan_fly_needs_upload(tmp_path):
+    scenario = tmp_path / "tiny.toml"
+    scenario.write_text(textwrap.dedent(SMALL.format(xmax=28.0)))
+    code, _, err = run_cli(["plan", str(scenario), "--fly"])
+    assert code == 2 and "--fly needs --upload" in err
