@@ -51,7 +51,19 @@ def add_parser(sub) -> None:
     add_link_arguments(p, connect_flag="--upload", required=False, firmware_flag=None)
     p.add_argument("--fly", action="store_true",  # --fly: after the verified upload, fly and check the track
                    help="with --upload: then arm, fly the mission and check the flown track (fly command)")
+    p.add_argument("--sim-speed", type=_speed, default=1.0, metavar="K",
+                   help="with --upload sim: run the mock vehicle's clock K times faster (default 1)")
     p.set_defaults(run=run)
+
+
+def _speed(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 1.0 <= v <= 100.0:
+        raise argparse.ArgumentTypeError(f"must be in [1, 100], got {text}")
+    return v
 
 
 def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:

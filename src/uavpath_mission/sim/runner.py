@@ -258,10 +258,15 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
 
 
 def embedded(firmware, home, *, profile: FaultProfile = CLEAN, require_signing: bytes | None = None,
-             gcs_listens: bool = False, on_event: EventSink | None = None,
+             gcs_listens: bool = False, on_event: EventSink | None = None, speed: float = 1.0,
              **vehicle_kw: Any) -> tuple[MockRunner, Connection]:
     """A started ``MockVehicle`` of ``firmware`` at ``home`` on a free 127.0.0.1 UDP port, and the
-    Connection a ground station in this process uses to reach it. Stop the runner when done."""
+    Connection a ground station in this process uses to reach it. Stop the runner when done.
+
+    ``speed`` > 1 runs the vehicle's clock that many times faster than the wall clock (its flight,
+    its streams and its protocol timers alike), so tests can fly whole missions quickly."""
+    t0 = time.monotonic()
+    clock = (lambda: (time.monotonic() - t0) * speed)
     from .vehicle import MockVehicle
 
     def factory():
@@ -274,7 +279,7 @@ def embedded(firmware, home, *, profile: FaultProfile = CLEAN, require_signing: 
         conn = parse_connection(f"{vehicle_side}:127.0.0.1:{port}")
         try:
             runner = MockRunner(factory, conn, profile=profile, require_signing=require_signing,
-                                on_event=on_event).start()
+                                on_event=on_event, clock=clock).start()
         except LinkError as exc:
             last = exc
             continue
