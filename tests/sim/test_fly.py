@@ -212,3 +212,22 @@ def test_plan_fly_needs_upload(tmp_path):
     scenario.write_text(textwrap.dedent(SMALL.format(xmax=28.0)))
     code, _, err = run_cli(["plan", str(scenario), "--fly"])
     assert code == 2 and "--fly needs --upload" in err
+
+
+def test_a_2d_mission_flies_and_its_track_passes_with_the_pad_legs_vertical():
+    """In a 2-D world the climb and the descent are outside its one-altitude bounds: they are the
+    vertical pad legs, and the cruise between them is checked at the world's altitude."""
+    import io
+    import json
+    from pathlib import Path
+
+    from uavpath_mission.cli.main import main
+
+    scenario = Path(__file__).resolve().parents[2] / "missions" / "fig08_circles_2d.toml"
+    out, err = io.StringIO(), io.StringIO()
+    code = main(["plan", str(scenario), "--iterations", "30", "--json", "--upload", "sim", "--fly",
+                 "--sim-speed", "5"], stdout=out, stderr=err)
+    assert code == 0, err.getvalue()
+    fly = json.loads(out.getvalue())["fly"]
+    assert fly["landed"] and fly["validation"]["ok"], fly
+    assert fly["min_solid_clearance_m"] >= 0.5 - 1e-3  # the margin of fig08

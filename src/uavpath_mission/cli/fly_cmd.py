@@ -119,9 +119,45 @@ def _on_line(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
     return 0.0 < t < 1.0 and float(np.linalg.norm(a + t * d - b)) < SAME_POINT_M
 
 
+PAD_RADIUS_M = 0.3  # samples this close (horizontally) to the first or last one are over the pad
+
+
+def over_the_pads(track: np.ndarray, scenario: Scenario) -> np.ndarray:
+    """The track with its take-off climb and landing descent as exact vertical legs.
+
+    The planner and the validator exempt a vertical first and last leg over the pad from the
+    clearance above ground; sampled telemetry (5 Hz, maybe lossy) never has one, so the leading
+    and trailing samples over the pads become one vertical leg each (to their highest sample). A
+    2-D world's bounds hold only its one altitude: there the check is of the cruise at that
+    altitude, the pad legs being vertical by construction.
+    """
+    if len(track) < 3:
+        return track
+    def pad_end(points: np.ndarray) -> int:
+        d = np.hypot(points[:, 0] - points[0, 0], points[:, 1] - points[0, 1])
+        far = np.flatnonzero(d > PAD_RADIUS_M)
+        return int(far[0]) if far.size else len(points)
+    a = pad_end(track)
+    b = len(track) - pad_end(track[::-1])
+    if a >= b:  # never left the pad
+        return track
+    climb, cruise, descent = track[:a], track[a:b], track[b:]
+    if scenario.world.dimensions == 2:
+        alt = scenario.world.altitude_m
+        ends = [np.r_[climb[0, :2], alt]] if len(climb) else []
+        tails = [np.r_[descent[-1, :2], alt]] if len(descent) else []
+        body = np.vstack([*ends, cruise, *tails])
+        off = np.abs(body[:, 2] - alt)
+        body[off <= PAD_RADIUS_M, 2] = alt  # the cruise is flown at the world's altitude, to the sensor's noise
+        return body
+    head = [climb[0], np.r_[climb[0, :2], climb[:, 2].max()]] if len(climb) else []
+    tail = [np.r_[descent[-1, :2], descent[:, 2].max()], descent[-1]] if len(descent) else []
+    return np.vstack([*head, cruise, *tail])
+
+
 def check_track(track: np.ndarray, scenario: Scenario) -> dict[str, Any]:
     limits = limits_of(scenario)
-    report = validate_path(track, scenario.world, limits)
+    report = validate_path(over_the_pads(track, scenario), scenario.world, limits)
     num = {k: None if not math.isfinite(x) else round(float(x), 3) for k, x in (
         ("length_m", report.length_m), ("min_solid_clearance_m", report.min_solid_clearance_m),
         ("min_ground_clearance_m", report.min_ground_clearance_m))}
