@@ -13,6 +13,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..geo.frames import Home, LocalFrame
+from ..mission.items import Firmware
+from ..mission.route import fill_gaps, mission_route
 from ..safety.validator import validate_path
 from ..scenario.load import load_scenario
 from ..scenario.model import Scenario
@@ -22,7 +24,6 @@ from .sim_cmd import embedded_args
 from .study import limits_of
 
 DEFAULT_TIME_LIMIT_S = 600.0
-AMSL_FRAMES, AMSL_OR_RELATIVE = frozenset({0, 5}), frozenset({0, 3, 5, 6})
 SAME_POINT_M = 0.02  # samples this close are one point; a sample this close to a chord lies on it
 
 
@@ -67,8 +68,8 @@ def fly(args: argparse.Namespace, stderr: TextIO, scenario: Scenario | None, tim
     summary: dict[str, Any] = {"connection": conn.text, "seconds": round(report.seconds, 3), "samples": len(
         report.samples), "reached": list(report.reached), "landed": report.landed, "outcome": report.message}
     if scenario is not None:
-        track = track_enu(report.samples, scenario.home, report.items, report.reached_at)
-        summary.update(check_track(track, scenario))
+        track, off_m, off_at_s = track_enu(report.samples, scenario.home, report.items, report.firmware)
+        summary.update(check_track(track, scenario), max_offset_m=round(off_m, 3), max_offset_at_s=round(off_at_s, 1))
     return summary
 
 
@@ -85,27 +86,25 @@ def upload_and_fly(plan, scenario: Scenario, args: argparse.Namespace, stderr: T
     return {**up, **sim}, {**flown, **sim}
 
 
-def track_enu(samples, home: Home, items=(), reached_at=()) -> np.ndarray:
-    """Samples -> (N, 3) ENU around ``home``, each reached item's position put in where it was reached
-    (5 Hz samples cut corners); repeats and collinear points dropped (a vertical climb is one leg)."""
+def track_enu(samples, home: Home, items=(), firmware: Firmware = Firmware.ARDUPILOT) -> tuple[np.ndarray, float, float]:
+    """Samples -> (N, 3) ENU around ``home``, with the mission's corners put in where telemetry
+    skipped them (``mission.route.fill_gaps``); repeats and collinear points dropped (a vertical
+    climb is one leg). Also the largest distance of a sample from the mission's route and when
+    (seconds into the flight)."""
     if not samples:
-        return np.zeros((0, 3))  # the validator says what is wrong with that
+        return np.zeros((0, 3)), 0.0, 0.0  # the validator says what is wrong with that
     s = np.asarray([row[1:4] for row in samples], dtype=float)
     frame = LocalFrame(home)
-    pts = list(frame.to_enu(s[:, 0] / 1e7, s[:, 1] / 1e7, s[:, 2] / 1000.0))
-    by_seq = {it.seq: it for it in items}
-    for seq, index in sorted(reached_at, key=lambda r: r[1], reverse=True):
-        it = by_seq.get(seq)
-        if it is not None and it.has_position and (it.x, it.y) != (0, 0) and it.frame in AMSL_OR_RELATIVE \
-                and 0 < index <= len(pts):  # not above terrain: the ground under it is not known here
-            alt = float(it.z) + (0.0 if it.frame in AMSL_FRAMES else home.alt_amsl_m)
-            pts.insert(index, frame.to_enu(it.lat_deg, it.lon_deg, alt)[0])
+    enu = frame.to_enu(s[:, 0] / 1e7, s[:, 1] / 1e7, s[:, 2] / 1000.0)
+    route, known = mission_route(items, firmware, frame, tuple(enu[0]))
+    pts, offsets = fill_gaps(enu, route, known)
+    worst = int(np.argmax(offsets))
     kept = [pts[0]]
     for p in pts[1:]:
         if np.linalg.norm(p - kept[-1]) < SAME_POINT_M:
             continue
         kept[-1:] = [p] if len(kept) >= 2 and _on_line(kept[-2], kept[-1], p) else [kept[-1], p]
-    return np.asarray(kept)
+    return np.asarray(kept), float(offsets[worst]), float(samples[worst][0])
 
 
 def _on_line(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
@@ -166,9 +165,17 @@ def check_track(track: np.ndarray, scenario: Scenario) -> dict[str, Any]:
 
 
 def fly_problem(summary: dict[str, Any]) -> str:
-    """'' unless the validator rejected the flown track: then its first violation."""
+    """'' unless the validator rejected the flown track (its first violation), or the vehicle strayed
+    from its mission's route by more than the safety margin: the gaps between samples are filled
+    with that route, so past the margin the track between them is not known well enough."""
     v = summary.get("validation")
-    if v is None or v["ok"]:
+    if v is None:
+        return ""
+    off_m, margin_m = summary.get("max_offset_m", 0.0), summary["safety_margin_m"]
+    if v["ok"] and off_m > margin_m:
+        return (f"the vehicle was {off_m:.2f} m off its mission's route at {summary['max_offset_at_s']:.1f} s, more "
+                f"than the safety margin ({margin_m:g} m): between its samples the flown track is not known")
+    if v["ok"]:
         return ""
     more = f" (and {len(v['violations']) - 1} more)" if len(v["violations"]) > 1 else ""
     return f"the flown track is not valid: {v['violations'][0]}{more}"
@@ -181,5 +188,6 @@ def fly_line(s: dict[str, Any]) -> str:
         return line
     clear = ", ".join(f"{s[f'min_{k}_clearance_m']:.3f} m to {w}" for k, w in (("solid", "solids"), ("ground", "ground"))
                       if s[f"min_{k}_clearance_m"] is not None)
-    return (line + f"; flown {s['length_m']:.2f} m of {s['op_range_m']:g} m range, {clear or 'no solids'} (margin "
+    return (line + f"; flown {s['length_m']:.2f} m of {s['op_range_m']:g} m range, at most {s['max_offset_m']:.2f} m "
+            f"off the mission's route, {clear or 'no solids'} (margin "
             f"{s['safety_margin_m']:g} m), validator {'accepts' if s['validation']['ok'] else 'REJECTS'} the track")

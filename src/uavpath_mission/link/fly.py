@@ -142,6 +142,7 @@ class FlightReport:
     reached: tuple[int, ...]  # MISSION_ITEM_REACHED seqs, in arrival order
     reached_at: tuple[tuple[int, int], ...]  # (seq, samples before it): where the item goes in the track
     items: tuple[MissionItem, ...]  # the mission the vehicle held (downloaded before the flight)
+    firmware: Firmware  # the vehicle's flavour (ArduPilot's seq 0 is home, not flown)
     seconds: float
     landed: bool
     message: str
@@ -164,4 +165,4 @@ def fly_mission(transport: Transport, options: LinkOptions, *, time_limit_s: flo
     if not outcome.ok:
         raise LinkError(f"{name}: flight failed: {outcome.message}")
     return FlightReport(tuple(client.samples), tuple(client.reached), tuple(client.reached_at), tuple(items),
-                        time.monotonic() - started, client.landed, outcome.message)
+                        vehicle.firmware, time.monotonic() - started, client.landed, outcome.message)
