@@ -105,6 +105,30 @@ def test_denied_arm_and_denied_start_are_not_ok():
     assert not out.ok and "MISSION_START (300): DENIED" in out.message
 
 
+def test_a_lost_ack_to_mission_start_does_not_start_the_mission_twice():
+    """Every COMMAND_ACK to MISSION_START is lost: the mission seen running is the acceptance, so
+    the client neither gives up nor sends a late copy that would start the landed vehicle again."""
+    v, plan, now = uploaded(Firmware.PX4)
+
+    class AckLost:
+        def __init__(self, inner):
+            self.inner = inner
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+        def receive(self, m, now_s):
+            return [x for x in self.inner.receive(m, now_s) if not (isinstance(x, CommandAck) and x.command == 300)]
+
+    client = FlyClient(time_limit_s=200.0)
+    out, _ = pump(AckLost(v), client, now=now)
+    assert out.ok and client.landed, out.message
+    nav = [it.seq for it in plan.mission if it.command in (Cmd.NAV_TAKEOFF, Cmd.NAV_WAYPOINT, Cmd.NAV_LAND)]
+    assert client.reached == nav
+    airborne = np.array(v.track)[:, 3] > 0.05
+    assert int(np.sum(airborne[1:] & ~airborne[:-1])) == 1 and not airborne[-1]  # one take-off, one landing
+
+
 def test_silence_retries_then_gives_up():
     class Silent:
         _boot_s, deadline_s = 0.0, 1e9

@@ -2,8 +2,9 @@
 
 ``FlyClient`` is a sans-IO machine (``link.machine``): ``start`` sends COMMAND_LONG
 COMPONENT_ARM_DISARM (400); an accepted COMMAND_ACK is followed by MISSION_START (300); both are
-resent (confirmation + 1) on a timeout. Once started it records every GLOBAL_POSITION_INT and
-MISSION_ITEM_REACHED and is done, ok, when after having been armed a HEARTBEAT shows the vehicle
+resent (confirmation + 1) on a timeout; a mission seen running (MISSION_CURRENT ACTIVE, an item
+reached) counts as MISSION_START's acceptance, its ACK lost. Once started it records every
+GLOBAL_POSITION_INT and MISSION_ITEM_REACHED and is done, ok, when after having been armed a HEARTBEAT shows the vehicle
 disarmed (landed), or MISSION_CURRENT shows the mission COMPLETE (5; it then waits briefly for the
 touchdown's disarm), or it has hovered ``hold_s`` at the last item (a loiter ending never
 completes). A refused command, silence or the caller's time limit end it not ok.
@@ -108,11 +109,16 @@ class FlyClient(_Client):
         if isinstance(m, GlobalPositionInt):
             self.samples.append((now_s - self._t0, m.lat, m.lon, m.alt_mm, m.relative_alt_mm))
             self._hold(m, now_s)
+        elif isinstance(m, MissionItemReached) and self._started_unacked():
+            self.reached.append(m.seq)
+            self.reached_at.append((m.seq, len(self.samples)))
         elif isinstance(m, MissionItemReached) and self._flying and (not self.reached or self.reached[-1] != m.seq):
             self.reached.append(m.seq)
             self.reached_at.append((m.seq, len(self.samples)))
         elif isinstance(m, MissionCurrent):
             self.current = (m.seq, m.total)
+            if m.mission_state == MISSION_STATE_ACTIVE:
+                self._started_unacked()
             if self._flying and m.mission_state == MISSION_STATE_ACTIVE:
                 self._active = True
             if self._active and m.mission_state == MISSION_STATE_COMPLETE and self._grace_until is None:
@@ -125,6 +131,16 @@ class FlyClient(_Client):
                 self.landed = True
                 return self._finish(True, "landed: the vehicle disarmed after the mission")
         return []
+
+    def _started_unacked(self) -> bool:
+        """The vehicle runs its mission while MISSION_START is still unacknowledged: the ACK was
+        lost. Take that as the acceptance and stop resending, since a late copy could start a
+        finished mission again. True when this is news."""
+        if self._flying or self._command != MAV_CMD_MISSION_START:
+            return False
+        self._flying = True
+        self.deadline_s = None
+        return True
 
     def _hold(self, m: GlobalPositionInt, now_s: float) -> None:
         seq, total = self.current
