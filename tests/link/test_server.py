@@ -259,6 +259,45 @@ def test_atomic_refused_upload_keeps_the_old_list(firmware):
     assert same_list(srv.lists["mission"], old)
 
 
+@pytest.mark.parametrize("storage", ["itemwise", "atomic"])
+def test_power_cycle_loses_the_upload_and_keeps_what_the_storage_kept(storage):
+    old, new = make_items(10), make_items(6, salt=1000)
+    srv = server(AP, storage=storage)
+    assert upload(srv, old).ok
+    srv.current = 8
+    to = Address(1, 1, 255, 190)
+    assert srv.receive(MissionCount(GCS, 6), 0.0) == [MissionRequestInt(to, 0, 0)]
+    for i in range(3):
+        assert srv.receive(MissionItemInt(GCS, new[i]), 0.1 * i) == [MissionRequestInt(to, i + 1, 0)]
+    srv.power_cycle()
+    kept = new[:3] + old[3:6] if storage == "itemwise" else old  # itemwise: COUNT cut the list to 6
+    assert not srv.busy and srv.deadline_s is None and srv.current == 0
+    assert same_list(srv.lists["mission"], kept)
+    assert srv.events[-1] == (f"mission upload of 6 items lost to a power cycle while waiting for item 3 "
+                              f"({len(kept)} items stored)")
+    # The station resumes the old transfer: its items belong to no upload now, so no answer, nothing stored.
+    for item in new[3:]:
+        assert srv.receive(MissionItemInt(GCS, item), 1.0) == []
+    assert srv.poll(100.0) == []  # no re-request and no timeout ACK either
+    assert same_list(srv.lists["mission"], kept)
+    assert upload(srv, new).ok and same_list(srv.lists["mission"], new)  # a fresh upload works
+
+
+def test_power_cycle_forgets_the_ack_to_repeat_but_keeps_the_refusals():
+    items = make_items(4)
+    srv = server(PX4)
+    assert upload(srv, items).ok
+    last, to = MissionItemInt(GCS, items[-1]), Address(1, 1, 255, 190)
+    assert srv.receive(last, 1.0) == [MissionAck(to, R.ACCEPTED, 0)]  # a lost final ACK is repeated
+    srv.refuse[2] = R.ERROR
+    srv.power_cycle()
+    assert srv.receive(last, 2.0) == []  # ...but not by a vehicle that has rebooted since
+    assert same_list(srv.lists["mission"], items) and srv.events[-1] == "mission upload of 4 items accepted"
+    out = upload(srv, make_items(4, salt=1))
+    assert not out.ok and out.result == R.ERROR  # the fault hook outlives the reboot
+    assert same_list(srv.lists["mission"], items)
+
+
 def test_messages_for_another_system_ignored():
     srv = server(AP)
     to7 = Address(255, 190, 7, 1)

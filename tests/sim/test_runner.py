@@ -11,6 +11,8 @@ from __future__ import annotations
 import io
 import json
 import math
+import shutil
+import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -26,18 +28,31 @@ from uavpath_mission.cli.show_cmd import read_mission_file
 from uavpath_mission.errors import InputError
 from uavpath_mission.geo.frames import Home
 from uavpath_mission.link.connections import parse_connection
-from uavpath_mission.link.messages import Address, Heartbeat, MissionCount, MissionResult, StatusText
+from uavpath_mission.link.messages import (
+    Address,
+    Heartbeat,
+    MissionCount,
+    MissionItemInt,
+    MissionRequestInt,
+    MissionResult,
+    StatusText,
+)
+from uavpath_mission.link.server import VehicleMissionServer
 from uavpath_mission.link.signing import signing_key
 from uavpath_mission.mission.convert import for_firmware
 from uavpath_mission.mission.items import Firmware, MissionItem
+from uavpath_mission.sim import faults
 from uavpath_mission.sim.faults import (
     CLEAN,
     DOWNLINK,
+    FIXTURES_ENV,
     UPLINK,
     Direction,
     FaultProfile,
     FaultyLink,
+    available_profiles,
     fixtures_dir,
+    fixtures_dirs,
     load_profile,
 )
 from uavpath_mission.sim.runner import MockRunner, embedded, free_udp_port
@@ -164,10 +179,61 @@ def test_bad_toml_and_unknown_names_are_input_errors(tmp_path):
     path.write_text("loss = = 1\n")
     with pytest.raises(InputError, match="broken.toml: not valid TOML"):
         load_profile(path)
-    with pytest.raises(InputError, match=r"'no-such-profile'.*known: .*lossy-radio-20"):
+    with pytest.raises(InputError, match=r"'no-such-profile' not found \(available: .*lossy-radio-20"):
         load_profile("no-such-profile")
     with pytest.raises(InputError, match="cannot read"):
         load_profile(tmp_path / "missing.toml")
+
+
+@pytest.fixture
+def three_places(tmp_path, monkeypatch):
+    """A $UAVPATH_SITL_FIXTURES folder and an installed prefix, each with real copies of shipped profiles."""
+    source = faults.SOURCE_FIXTURES
+    env, prefix = tmp_path / "env", tmp_path / "prefix"
+    installed = prefix / "share" / "uavpath-mission" / "sitl_fixtures"
+    env.mkdir()
+    installed.mkdir(parents=True)
+    radio = (source / "lossy-radio-20.toml").read_text()
+    assert "seed = 20\n" in radio
+    (env / "lossy-radio-20.toml").write_text(radio.replace("seed = 20\n", "seed = 99\n"))
+    (installed / "lossy-radio-20.toml").write_text(radio.replace("seed = 20\n", "seed = 7\n"))
+    shutil.copy(source / "flaky-nack.toml", installed / "installed-only.toml")
+    monkeypatch.setattr(sys, "prefix", str(prefix))
+    monkeypatch.delenv(FIXTURES_ENV, raising=False)
+    return env, installed
+
+
+def test_profiles_are_looked_up_in_the_env_folder_the_source_tree_then_the_installed_copy(three_places, monkeypatch):
+    env, installed = three_places
+    assert fixtures_dirs() == [faults.SOURCE_FIXTURES, installed] and fixtures_dir() == faults.SOURCE_FIXTURES
+    assert load_profile("lossy-radio-20").seed == 20  # the source tree's comes before the installed copy
+    p = load_profile("installed-only")  # only installed: still found
+    assert (p.name, p.nack_item) == ("installed-only", 3)
+    monkeypatch.setenv(FIXTURES_ENV, str(env))
+    assert fixtures_dirs() == [env, faults.SOURCE_FIXTURES, installed]
+    assert load_profile("lossy-radio-20").seed == 99  # the env folder comes first...
+    assert load_profile("flaky-nack").nack_item == 3  # ...and what it lacks is looked up further on
+    # An installed copy: no source tree above the package. The files installed under sys.prefix serve.
+    monkeypatch.delenv(FIXTURES_ENV)
+    monkeypatch.setattr(faults, "SOURCE_FIXTURES", env.parent / "no-source-tree")
+    assert fixtures_dirs() == [installed] and fixtures_dir() == installed
+    assert load_profile("lossy-radio-20").seed == 7 and load_profile("installed-only").nack_item == 3
+    assert load_profile("clean") == CLEAN  # built in: no file anywhere is needed
+    assert available_profiles() == ["clean", "installed-only", "lossy-radio-20"]
+
+
+def test_an_unknown_profile_name_lists_what_is_available_and_where_it_looked(three_places, monkeypatch):
+    env, installed = three_places
+    monkeypatch.setenv(FIXTURES_ENV, str(env / "nowhere"))
+    with pytest.raises(InputError) as err:
+        load_profile("lossy-radio-21")
+    text = str(err.value)
+    assert "\n" not in text and text.startswith("fault profile 'lossy-radio-21' not found (available: ")
+    names = text.partition("available: ")[2].partition(";")[0].split(", ")
+    assert names == available_profiles() and {"clean", "installed-only", "lossy-radio-20", "silent"} <= set(names)
+    assert f"looked in {env / 'nowhere'} (missing), {faults.SOURCE_FIXTURES}, {installed})" in text
+    run = cli("sim", "--listen", "udpin:127.0.0.1:1", "--profile", "lossy-radio-21", "--duration", "0.1")
+    assert run.code == 2 and "installed-only" in run.err and len(run.err.strip().splitlines()) == 1, run.err
 
 
 def test_direction_tables_override_the_shared_keys(tmp_path):
@@ -395,6 +461,8 @@ def test_a_reboot_or_a_dying_link_is_never_a_false_success(uploads, name):
         assert r.run.err.startswith("error: ") and len(r.run.err.splitlines()) == 1, r.run.err
     if name.startswith("reboot"):
         assert r.runner.rebooted and any("rebooted after 3 upload items" in e for e in r.runner.events)
+        # The mock vehicle itself was power-cycled (``MockVehicle.reboot``), not only its server.
+        assert sum(e.endswith(" s: power cycled") for e in r.runner.vehicle.events) == 1
         if r.run.code == 1:
             # Gave up before the vehicle came back: it holds what its storage kept of the transfer.
             held = r.runner.server.lists["mission"]
@@ -442,6 +510,58 @@ def test_a_runner_that_cannot_open_its_link_raises_at_once(tmp_path):
         runner.start()
     assert not runner.running and made == []  # no vehicle was made for a link that never opened
     runner.stop()  # harmless
+
+
+def _heard(gcs, seconds: float) -> list:
+    """Everything the vehicle sends in the next ``seconds``."""
+    out, end = [], time.monotonic() + seconds
+    while (left := end - time.monotonic()) > 0:
+        msg = gcs.recv(left)
+        if msg is not None:
+            out.append(msg)
+    return out
+
+
+def _next_request(gcs, timeout_s: float = 2.0) -> MissionRequestInt:
+    end = time.monotonic() + timeout_s
+    while (left := end - time.monotonic()) > 0:
+        msg = gcs.recv(left)
+        if isinstance(msg, MissionRequestInt):
+            return msg
+    raise AssertionError(f"no MISSION_REQUEST_INT within {timeout_s} s")
+
+
+@pytest.mark.parametrize("firmware", [Firmware.ARDUPILOT, Firmware.PX4])
+def test_a_reboot_power_cycles_a_bare_server_and_the_old_transfer_cannot_be_resumed(firmware):
+    """A factory may give a bare VehicleMissionServer (no ``reboot``): the runner power-cycles it."""
+    from uavpath_mission.link.pymavlink_transport import PymavlinkTransport
+
+    port, sent = free_udp_port(), items(6)
+    profile = FaultProfile(reboot_after_items=3, reboot_silence_s=0.3)
+    runner = MockRunner(lambda: VehicleMissionServer(firmware=firmware), parse_connection(f"udpin:127.0.0.1:{port}"),
+                        profile=profile).start()
+    gcs = PymavlinkTransport.open(parse_connection(f"udpout:127.0.0.1:{port}"), signing_key=None)
+    try:
+        gcs.send(MissionCount(A, 6))
+        for seq in range(3):
+            assert _next_request(gcs).seq == seq
+            gcs.send(MissionItemInt(A, sent[seq]))
+        assert _heard(gcs, 0.6) == []  # the answer to item 2 died with the power, then 0.3 s of silence
+        assert runner.rebooted and not runner.server.busy
+        gcs.send(MissionItemInt(A, sent[3]))  # go on where it stopped: the vehicle knows no such transfer
+        assert _heard(gcs, 0.5) == []
+        gcs.send(MissionCount(A, 6))  # it is up again: a new upload is served
+        assert _next_request(gcs).seq == 0
+    finally:
+        gcs.close()
+        runner.stop()
+    assert runner.error is None
+    kept = 3 if firmware is Firmware.ARDUPILOT else 0  # itemwise storage keeps the items taken; atomic none
+    assert same(runner.server.lists["mission"], sent[:kept])
+    fault = next(i for i, e in enumerate(runner.events) if "rebooted after 3 upload items" in e)
+    lost = next(i for i, e in enumerate(runner.events)
+                if f"lost to a power cycle while waiting for item 3 ({kept} items stored)" in e)
+    assert fault < lost
 
 
 def test_a_runner_is_a_context_manager_and_starts_once():

@@ -11,6 +11,7 @@ import pytest
 
 from uavpath_mission.geo.frames import Home, LocalFrame
 from uavpath_mission.link.client import DownloadClient, SetCurrentClient, UploadClient
+from uavpath_mission.link.machine import Timing
 from uavpath_mission.link.messages import (
     Address,
     CommandAck,
@@ -33,6 +34,7 @@ AP, PX4 = Firmware.ARDUPILOT, Firmware.PX4
 HOME = Home(-35.363261, 149.165230, 584.0)
 GCS = Address(255, 190, 1, 1)
 AUTO = {AP: 3, PX4: (4 << 16) | (4 << 24)}
+INITIAL = {AP: 0, PX4: 1 << 16}  # STABILIZE, MANUAL
 ARM, SET_MODE, MISSION_START = 400, 176, 300
 LAND_PATH = np.array([[0, 0, 0], [0, 0, 20], [150, 0, 20], [150, 120, 35], [40, 160, 25], [40, 160, 0]], float)
 AIR_PATH = np.array([[0, 0, 0], [0, 0, 20], [150, 0, 20], [150, 120, 35], [40, 160, 35]], float)
@@ -396,3 +398,74 @@ def test_auto_then_arm_flies_and_hovers_after_a_last_waypoint():
     assert sim.command(MISSION_START).result == 0  # starts over: both items are reached at once
     sim.run(sim.now + 1)
     assert [m.seq for _, m in sim.said(MissionItemReached)] == [1, 2, 1, 2]
+
+
+# -- a reboot (power cycle) -------------------------------------------------------------------------
+
+def same(a, b) -> bool:
+    return len(a) == len(b) and all(x.same_as(y) for x, y in zip(a, b))
+
+
+@pytest.mark.parametrize("firmware", [AP, PX4])
+def test_a_reboot_in_the_air_drops_the_vehicle_and_it_boots_disarmed_in_its_initial_mode(firmware):
+    sim, p = uploaded(firmware)
+    sim.command(MISSION_START)
+    sim.run(sim.now + 20)
+    assert sim.v.airborne and sim.v.mission_state == 3
+    east, north, _ = sim.v.position_enu
+    assert math.hypot(east, north) > 50  # well away from home
+    t = sim.now
+    sim.v.reboot(t)
+    assert sim.v.events[-1] == f"{t:.1f} s: power cycled in the air: fell to the ground"
+    assert sim.v.position_enu == (east, north, 0.0) and not sim.v.flying
+    sim.run(t + 3)
+    assert sim.v.position_enu == (east, north, 0.0)  # no mission runs: it stays where it fell
+    beats = [m for _, m in sim.said(Heartbeat, t)]
+    assert len(beats) == 3 and all(b.base_mode & 128 == 0 and b.custom_mode == INITIAL[firmware]
+                                   and b.system_status == 3 for b in beats)
+    assert {(m.seq, m.mission_state, m.mission_mode) for _, m in sim.said(MissionCurrent, t)} == {(0, 2, 2)}
+    at, g = sim.said(GlobalPositionInt, t)[-1]
+    assert g.time_boot_ms == round((at - t) * 1000) and g.relative_alt_mm == 0 and (g.vx, g.vy, g.vz) == (0, 0, 0)
+    lat, lon, _ = LocalFrame(HOME).to_wgs84([(east, north, 0.0)])
+    assert (g.lat, g.lon) == (deg_to_e7(float(lat[0])), deg_to_e7(float(lon[0])))
+    assert np.diff([t for t, _ in sim.said(GlobalPositionInt, t)]) == pytest.approx([1.0, 1.0])  # disarmed rate
+    # The mission survived the power cycle and starts again from the top: take-off where it stands.
+    assert same(sim.v.server.lists["mission"], p.mission)
+    mark = len(sim.said(MissionItemReached))
+    assert sim.command(MISSION_START).result == 0
+    sim.fly()
+    reached = [m.seq for _, m in sim.said(MissionItemReached)[mark:]]
+    nav = [it.seq for it in p.mission if it.command in (Cmd.NAV_TAKEOFF, Cmd.NAV_WAYPOINT, Cmd.NAV_LAND)]
+    assert reached == (nav[1:] if firmware is AP else nav)
+    assert not sim.v.armed and np.hypot(*(np.array(sim.v.position_enu[:2]) - LAND_PATH[-1, :2])) < 0.3
+
+
+def test_a_reboot_on_the_ground_after_landing_keeps_the_vehicle_where_it_landed():
+    sim, _ = uploaded(PX4)
+    sim.command(MISSION_START)
+    sim.fly()
+    assert sim.v.mission_state == 5
+    here = sim.v.position_enu
+    sim.v.reboot(sim.now)
+    assert sim.v.position_enu == here and sim.v.mission_state == 2 and not sim.v.armed
+    assert sim.v.events[-1].endswith("s: power cycled")
+
+
+@pytest.mark.parametrize("firmware", [AP, PX4])
+def test_a_reboot_mid_upload_fails_the_upload_and_keeps_what_the_storage_kept(firmware):
+    p = plan(firmware)
+    sim = Sim(vehicle(firmware))
+    sim.machine = client = UploadClient(p.mission, timing=Timing(1.0, 0.2, 3))
+    sim.send(client.start(sim.now), "vehicle")
+    sim.run(sim.now + 10, lambda: any(isinstance(m, (MissionRequest, MissionRequestInt)) and m.seq == 3
+                                      for _, m in sim.heard))
+    assert sim.v.server.busy
+    sim.v.reboot(sim.now)
+    assert not sim.v.server.busy
+    sim.run(sim.now + 30, lambda: client.done)
+    # The station sends item 3 as asked (the request left before the power went), and then again:
+    # the rebooted vehicle never answers, so the upload fails instead of finishing an old transfer.
+    assert client.done and not client.outcome.ok, client.outcome
+    held = sim.v.server.lists["mission"]
+    assert same(held, p.mission[:3]) if firmware is AP else held == ()  # itemwise vs atomic
+    assert "lost to a power cycle while waiting for item 3" in sim.v.server.events[-1]

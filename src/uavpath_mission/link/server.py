@@ -34,6 +34,10 @@ Behaviours chosen where the firmwares differ or the spec is silent:
   STATUSTEXT "WPM: IGN CLEAR CMD: Busy"). Unknown mission types get ACK UNSUPPORTED.
 * Set current: a seq outside the mission gets COMMAND_ACK DENIED (for the command) and a
   STATUSTEXT; -1 keeps the current item. Other COMMAND_LONGs are left to the caller (no answer).
+* ``power_cycle()`` is a reboot: the lists stay as the storage mode left them (itemwise: an
+  interrupted upload's items over the old list cut to its count; atomic: the old list), the upload
+  in progress and the last ACK to repeat are lost (items of the old transfer get no answer), and
+  the current item is 0 again. ``refuse`` (a fault hook, not vehicle state) stays.
 """
 
 from __future__ import annotations
@@ -181,6 +185,17 @@ class VehicleMissionServer:
         total = max(0, n - 1) if self.firmware is Firmware.ARDUPILOT else n  # ArduPilot leaves home out
         state = MISSION_STATE_NOT_STARTED if n else MISSION_STATE_NO_MISSION
         return MissionCurrent(Address(self.system_id, self.component_id), self.current, total, state)
+
+    # -- a reboot -------------------------------------------------------------------------
+    def power_cycle(self) -> None:
+        """Switched off and on: only what the firmware keeps in storage survives (see the module doc)."""
+        rx = self._rx
+        if rx is not None:
+            kept = len(self._store[rx.mission_type])  # itemwise: the items so far over the old list
+            self._end_upload(f"{self._name(rx)} upload of {rx.count} items lost to a power cycle while waiting "
+                             f"for item {rx.seq} ({kept} items stored)")
+        self._acked = None  # in RAM only: a repeated last item is no longer acked
+        self.current = 0
 
     # -- the Machine contract -------------------------------------------------------------
     def start(self, now_s: float) -> list[Message]:

@@ -4,7 +4,9 @@ A ``FaultProfile`` says, for each direction, how often a message is lost or dupl
 long it may be held back (every copy waits its own uniform 0..``delay_ms``, so messages overtake
 each other), and which vehicle faults to play: a NACK of item N, a reboot in the middle of an
 upload, or a vehicle that hears but never answers. Profiles are TOML files in ``sitl_fixtures/``
-(see its README); ``load_profile("lossy-radio-20")`` reads ``sitl_fixtures/lossy-radio-20.toml``.
+(see its README); ``load_profile("lossy-radio-20")`` reads the first ``lossy-radio-20.toml`` of
+``fixtures_dirs()``: ``$UAVPATH_SITL_FIXTURES``, the source tree's ``sitl_fixtures/`` (a checkout or
+an editable install), then the copy a wheel installs in ``<sys.prefix>/share/uavpath-mission/``.
 
 ``FaultyLink`` applies the link part, sans-IO like the protocol machines: hand it what crosses
 the link with the time, deliver what it returns, and ask ``due(now)`` for what it held back. Each
@@ -22,6 +24,7 @@ import itertools
 import math
 import os
 import random
+import sys
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,14 +38,34 @@ DOWNLINK = "downlink"  # vehicle -> ground station
 MAX_DELAY_MS = 10_000.0
 MAX_SILENCE_S = 600.0
 FIXTURES_ENV = "UAVPATH_SITL_FIXTURES"
+SOURCE_FIXTURES = Path(__file__).resolve().parents[3] / "sitl_fixtures"  # src/uavpath_mission/sim/ -> repo
+INSTALLED_FIXTURES = ("share", "uavpath-mission", "sitl_fixtures")  # under sys.prefix: pyproject's data-files
+
+
+def fixtures_dirs() -> list[Path]:
+    """Where profiles are looked for, first match wins: ``$UAVPATH_SITL_FIXTURES`` (when set), the
+    source tree's ``sitl_fixtures/`` (when it exists: an installed copy's parents are no repository),
+    ``<sys.prefix>/share/uavpath-mission/sitl_fixtures`` (what ``pip install .`` puts there)."""
+    dirs = [Path(env)] if (env := os.environ.get(FIXTURES_ENV)) else []
+    if SOURCE_FIXTURES.is_dir():
+        dirs.append(SOURCE_FIXTURES)
+    dirs.append(Path(sys.prefix).joinpath(*INSTALLED_FIXTURES))
+    return dirs
 
 
 def fixtures_dir() -> Path:
-    """``sitl_fixtures/`` at the top of the repository (or ``$UAVPATH_SITL_FIXTURES``)."""
-    env = os.environ.get(FIXTURES_ENV)
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[3] / "sitl_fixtures"
+    """The first folder of ``fixtures_dirs()`` that exists (the installed one when none does)."""
+    dirs = fixtures_dirs()
+    return next((d for d in dirs if d.is_dir()), dirs[-1])
+
+
+def available_profiles() -> list[str]:
+    """The profile names ``load_profile`` finds, sorted (``clean`` always: it is built in)."""
+    names = {"clean"}
+    for d in fixtures_dirs():
+        if d.is_dir():
+            names.update(p.stem for p in d.glob("*.toml"))
+    return sorted(names)
 
 
 @dataclass(frozen=True)
@@ -116,18 +139,22 @@ _DIRECTION_KEYS = {"loss", "duplicate", "delay_ms"}
 
 
 def load_profile(name_or_path: str | os.PathLike) -> FaultProfile:
-    """A profile by name (``sitl_fixtures/NAME.toml``) or from a TOML file; InputError naming
-    the file and the key for anything wrong. ``clean`` exists even without the folder."""
+    """A profile by name (``NAME.toml`` in the first of ``fixtures_dirs()`` that has it) or from a
+    TOML file; InputError naming the file and the key for anything wrong, or for an unknown name the
+    names available and the folders searched. ``clean`` exists even without any folder."""
     text = os.fspath(name_or_path)
     path = Path(text)
     looks_like_file = path.suffix == ".toml" or os.sep in text or "/" in text
     if not looks_like_file:
-        path = fixtures_dir() / f"{text}.toml"
-        if not path.is_file():
+        dirs = fixtures_dirs()
+        found = next((d / f"{text}.toml" for d in dirs if (d / f"{text}.toml").is_file()), None)
+        if found is None:
             if text == "clean":
                 return CLEAN
-            known = sorted(p.stem for p in fixtures_dir().glob("*.toml")) if fixtures_dir().is_dir() else []
-            raise InputError(f"fault profile {text!r}: no {path} (known: {', '.join(known) or 'clean'})")
+            looked = ", ".join(f"{d}" + ("" if d.is_dir() else " (missing)") for d in dirs)
+            raise InputError(f"fault profile {text!r} not found (available: {', '.join(available_profiles())}; "
+                             f"looked in {looked})")
+        path = found
     try:
         raw = path.read_bytes()
     except OSError as exc:

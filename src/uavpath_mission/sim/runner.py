@@ -4,8 +4,9 @@
 and loops: receive (with a short timeout), pass what came through the profile's ``FaultyLink``,
 hand it to the sans-IO vehicle, send its (filtered) answers, and call ``vehicle.poll`` at its
 ``deadline_s`` (heartbeats, re-requests, upload timeouts). The vehicle faults of the profile are
-played here: ``nack_item`` goes into the server's ``refuse`` table, ``reboot_after_items`` makes
-the vehicle forget its transfer and mutes the link for ``reboot_silence_s``.
+played here: ``nack_item`` goes into the server's ``refuse`` table, ``reboot_after_items`` power-
+cycles the vehicle (``reboot``; a bare server: ``power_cycle``) and mutes the link for
+``reboot_silence_s``.
 
 With ``require_signing`` the transport signs what it sends and drops every unsigned or badly
 signed packet (``rejected`` counts them), as a vehicle with MAVLink 2 signing set up does.
@@ -49,7 +50,8 @@ _STAMPED = re.compile(r"-?\d+(\.\d+)? s: ")  # "12.3 s: armed", as MockVehicle w
 
 class MockRunner:
     """Runs ``vehicle_factory()`` (a sans-IO vehicle: ``start``/``receive``/``poll``/``deadline_s``,
-    with a ``server`` holding the lists) on ``conn`` in a thread, through ``profile``'s faults.
+    with a ``server`` holding the lists and a ``reboot(now_s)``, or a bare ``VehicleMissionServer``)
+    on ``conn`` in a thread, through ``profile``'s faults.
 
     ``start()`` opens the link (raising LinkError at once if it cannot) and starts the thread;
     ``stop()`` ends it and closes the link; use it as a context manager. ``events`` collects one
@@ -190,11 +192,16 @@ class MockRunner:
     def _reboot(self, now: float) -> None:
         self.rebooted = True
         silence = self.profile.reboot_silence_s
-        _forget_transfer(self.server)
-        self.link.mute(now + silence)
-        self._report()
+        self._report()  # what happened before, then the fault, then what the vehicle lost to it
         self._event(f"rebooted after {self.items_taken} upload items: the transfer in progress is lost, "
                     f"silent for {silence:g} s")
+        reboot = getattr(self.vehicle, "reboot", None)
+        if reboot is not None:
+            reboot(now)
+        else:  # a bare VehicleMissionServer: only the protocol side to power-cycle
+            self.server.power_cycle()
+        self.link.mute(now + silence)
+        self._report()
 
     def _send(self, msgs: list[Message], now: float) -> None:
         for msg in self.link.outgoing(list(msgs), now):
@@ -240,15 +247,6 @@ def _took(item: MissionItemInt, out: list[Message]) -> bool:
         if isinstance(m, MissionAck) and m.mission_type == t and m.result == MissionResult.ACCEPTED:
             return True
     return False
-
-
-def _forget_transfer(server: Any) -> None:
-    """A ``VehicleMissionServer`` after a power cycle: no upload in progress, no last ACK to repeat;
-    the stored lists stay as the storage mode left them (itemwise: what came so far over the old)."""
-    if hasattr(server, "_rx"):
-        server._rx = None
-    if hasattr(server, "_acked"):
-        server._acked = None
 
 
 def free_udp_port(host: str = "127.0.0.1") -> int:

@@ -29,6 +29,10 @@ ground), DO_SET_MODE (176; param1 must have MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, p
 mode; PX4: param2 < 256 is the main mode, param3 the sub mode): AUTO starts the mission if armed;
 MISSION_START (300; param1 > 0: first item) arms, sets AUTO and starts, DENIED without a mission.
 The rest goes to the server (it answers DO_SET_MISSION_CURRENT).
+
+``reboot(now_s)`` is a power cycle: the server's ``power_cycle`` (the lists stay as stored, the
+transfer in progress is lost), and the vehicle comes back where it is, on the ground (in the air
+it falls), disarmed, in its initial mode, no mission running, its streams and uptime restarted.
 """
 
 from __future__ import annotations
@@ -180,6 +184,19 @@ class MockVehicle:
             self._next_pos_s = _next(self._next_pos_s, POSITION_PERIOD_S[self.armed], now_s)
             out.append(self._position_message(now_s))
         return self._out(out)
+
+    def reboot(self, now_s: float) -> None:
+        """A power cycle at ``now_s`` (see the module doc). Home stays: the mock has one, fixed."""
+        self.server.power_cycle()
+        if self._boot_s is None:
+            return  # never switched on: nothing else to lose
+        self._event(now_s, "power cycled" + (" in the air: fell to the ground" if self.airborne else ""))
+        self.armed, self.mode, self.speed_mps = False, INITIAL_MODE[self.firmware], self.cruise_speed_mps
+        self._pos[2], self._vel, self._item, self._legs = self._ground_z, (0.0, 0.0, 0.0), None, []
+        self._running = self._complete = self._stepping = False
+        self._last_current = None  # so the next answer carries a MISSION_CURRENT
+        self._boot_s = now_s  # GLOBAL_POSITION_INT's time_boot_ms counts from 0 again
+        self._next_hb_s, self._next_pos_s = now_s + HEARTBEAT_PERIOD_S, now_s + POSITION_PERIOD_S[False]
 
     @property
     def _own(self) -> tuple[int, int]:
