@@ -9,6 +9,7 @@ from typing import TextIO
 from ..errors import InputError, UavpathError
 from . import compare_cmd, fly_cmd, link_cmd, plan_cmd, show_cmd, sim_cmd, tune_cmd  # fly_cmd: the fly command
 from .exit_codes import ExitCode
+from .sweep_cmd import add_parser as add_sweep_parser  # sweep: grids of runs on Dask
 
 
 class _Parser(argparse.ArgumentParser):
@@ -28,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     link_cmd.add_parsers(sub)
     sim_cmd.add_parser(sub)
     fly_cmd.add_parser(sub)  # fly: arm, start, follow, check the track
+    add_sweep_parser(sub)  # sweep: scenario x algorithm x seed x parameter grid on Dask
     return parser
 
 
