@@ -82,3 +82,10 @@ def test_a_return_over_the_outbound_legs_is_matched_in_order():
     np.testing.assert_allclose(track, [[0, 0, 0], [0, 0, 10], [5, 0, 10], [25, 0, 10], [30, 0, 10],
                                        [5, 0, 10], [0, 0, 10], [0, 0, 2]])
     assert off.max() == 0.0
+
+
+def test_telemetry_that_began_in_the_air_starts_from_the_route_start():
+    route = np.array([[0, 0, 0], [0, 0, 10], [20, 0, 10]], float)
+    track, off = fill_gaps(np.array([[0, 0, 4], [12, 0, 10]], float), route, np.ones(3, bool))
+    np.testing.assert_allclose(track, [[0, 0, 0], [0, 0, 4], [0, 0, 10], [12, 0, 10]])
+    assert off.max() == 0.0

@@ -1,10 +1,10 @@
-"""The main job under every fault profile: plan, export, upload to the embedded mock, verify.
+"""The main job under every fault profile: plan, export, upload to the embedded mock, verify, fly.
 
-Every shipped scenario is planned (30 iterations) and uploaded with ``--upload sim:PROFILE`` to a
-mock whose clock runs 20x faster. The upload either verifies or the command fails cleanly (exit 1,
-one line); a clean or 20 %-lossy link must verify. (Flying under every profile is not in this
-matrix yet: the flown-track check of 2-D worlds and of lossy telemetry needs the take-off and
-landing legs treated apart first; see docs/link.md.)
+Every shipped scenario is planned (30 iterations), uploaded with ``--upload sim:PROFILE --fly`` to a
+mock whose clock runs 20x faster, and flown. The upload either verifies or the command fails cleanly
+(exit 1, one line, nothing flown); a clean or 20 %-lossy link must verify. A verified mission is
+flown to the landing over the same faulty link, and the validator accepts the flown track (its
+telemetry gaps filled with the mission's route) against the scenario's world.
 """
 
 import io
@@ -27,7 +27,7 @@ FAST_FAIL = {"silent": ("--timeout", "0.3", "--retries", "2"), "lossy-radio-70":
 def job(scenario: Path, profile: str, firmware: str):
     out, err = io.StringIO(), io.StringIO()
     argv = ["plan", str(scenario), "--iterations", "30", "--seed", "1", "--json", "--firmware", firmware,
-            "--upload", f"sim:{profile}", "--sim-speed", "20", *FAST_FAIL.get(profile, ())]
+            "--upload", f"sim:{profile}", "--fly", "--sim-speed", "20", *FAST_FAIL.get(profile, ())]
     code = main(argv, stdout=out, stderr=err)
     return code, out.getvalue(), err.getvalue()
 
@@ -54,9 +54,12 @@ def test_upload_verifies_or_fails_cleanly(results, scenario, profile):
     if code == 0:
         assert summary["upload"]["simulated"] and summary["upload"]["verified"]["mission"] == summary["mission"]["items"]
         assert "upload_error" not in summary
+        fly = summary["fly"]
+        assert fly["landed"] and fly["validation"] == {"ok": True, "violations": []}, fly
+        assert fly["max_offset_m"] < 0.05 and fly["length_m"] >= summary["length_m"] - 0.05, fly
     else:
         assert len(lines) == 1, err
         assert profile not in MUST_VERIFY, lines[0]
         if profile == "flaky-nack":
             assert "mission item 3" in lines[0] and "INVALID_PARAM7" in lines[0], lines[0]
-        assert summary.get("upload_error") and "upload" not in summary
+        assert summary.get("upload_error") and "upload" not in summary and "fly" not in summary

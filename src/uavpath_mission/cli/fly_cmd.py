@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import InputError
 from ..geo.frames import Home, LocalFrame
 from ..mission.items import Firmware
-from ..mission.route import fill_gaps, mission_route
+from ..mission.route import fill_gaps, launch_point, mission_route
 from ..safety.validator import validate_path
 from ..scenario.load import load_scenario
 from ..scenario.model import Scenario
@@ -79,7 +79,9 @@ def upload_and_fly(plan, scenario: Scenario, args: argparse.Namespace, stderr: T
     same embedded mock); (upload summary, fly summary), or LinkError."""
     if args.connect.kind != "sim":
         return upload(plan, args, stderr), fly(args, stderr, scenario, time_limit_s)
-    with embedded_args(args, stderr, firmware=plan.firmware, home=plan.home) as sim_args:
+    # The mock stands where the mission takes off, as a vehicle would be put on the start pad.
+    pad = launch_point(plan.mission, LocalFrame(plan.home))
+    with embedded_args(args, stderr, firmware=plan.firmware, home=plan.home, pad_enu=pad) as sim_args:
         up = upload(plan, sim_args, stderr)
         flown = fly(sim_args, stderr, scenario, time_limit_s)
     sim = {"connection": f"{args.connect.text} (embedded mock vehicle, no hardware)", "simulated": True}
@@ -96,7 +98,9 @@ def track_enu(samples, home: Home, items=(), firmware: Firmware = Firmware.ARDUP
     s = np.asarray([row[1:4] for row in samples], dtype=float)
     frame = LocalFrame(home)
     enu = frame.to_enu(s[:, 0] / 1e7, s[:, 1] / 1e7, s[:, 2] / 1000.0)
-    route, known = mission_route(items, firmware, frame, tuple(enu[0]))
+    # Telemetry may begin after the climb has: then the take-off is from under the TAKEOFF item.
+    pad = tuple(enu[0]) if abs(enu[0][2]) <= PAD_RADIUS_M else launch_point(items, frame)
+    route, known = mission_route(items, firmware, frame, pad)
     pts, offsets = fill_gaps(enu, route, known)
     worst = int(np.argmax(offsets))
     kept = [pts[0]]

@@ -140,16 +140,17 @@ def sim_connection(text: str) -> Connection:
 @contextmanager
 def embedded_link(conn: Connection, *, firmware: Firmware, home: Home | None, stderr: TextIO,
                   signing: bytes | None = None, gcs_listens: bool = False,
-                  speed: float = 1.0) -> Iterator[Connection]:
-    """``conn`` itself, or for ``sim[:PROFILE]`` a mock of ``firmware`` at ``home`` started in this
-    process for the duration of the block, and the Connection that reaches it. Says so on ``stderr``."""
+                  speed: float = 1.0, pad_enu: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Iterator[Connection]:
+    """``conn`` itself, or for ``sim[:PROFILE]`` a mock of ``firmware`` at ``home``, standing at
+    ``pad_enu``, started in this process for the duration of the block, and the Connection that
+    reaches it. Says so on ``stderr``."""
     if conn.kind != SIM:
         yield conn
         return
     profile = load_profile(conn.text.partition(":")[2] or "clean")
     home = home if home is not None and (home.lat_deg, home.lon_deg) != (0.0, 0.0) else DEFAULT_HOME
     runner, gcs = embedded(firmware, home, profile=profile, require_signing=signing, gcs_listens=gcs_listens,
-                           speed=speed)
+                           speed=speed, pad_enu=pad_enu)
     try:
         stderr.write(f"no hardware: {conn.text} is an embedded mock {FIRMWARE_NAME[firmware]} vehicle on "
                      f"{gcs.host}:{gcs.port} (profile {profile.name}: {profile.summary()})\n")
@@ -159,12 +160,12 @@ def embedded_link(conn: Connection, *, firmware: Firmware, home: Home | None, st
 
 
 @contextmanager
-def embedded_args(args: argparse.Namespace, stderr: TextIO, *, firmware: Firmware,
-                  home: Home | None = None) -> Iterator[argparse.Namespace]:
+def embedded_args(args: argparse.Namespace, stderr: TextIO, *, firmware: Firmware, home: Home | None = None,
+                  pad_enu: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Iterator[argparse.Namespace]:
     """``args`` of a link command whose ``--connect``/``--upload`` is ``sim[:PROFILE]``, with the
     connection of a mock started for the block (signed with ``--signing-key`` if given; MAVSDK's
     backend listens, ours sends first)."""
     with embedded_link(args.connect, firmware=firmware, home=home, stderr=stderr, signing=args.signing_key,
                        gcs_listens=getattr(args, "backend", "pymavlink") == "mavsdk",
-                       speed=getattr(args, "sim_speed", 1.0)) as conn:
+                       speed=getattr(args, "sim_speed", 1.0), pad_enu=pad_enu) as conn:
         yield argparse.Namespace(**{**vars(args), "connect": conn})

@@ -5,8 +5,8 @@ check fills the gaps between telemetry samples with them (``fill_gaps``). The ru
 metres of ``LocalFrame(home)`` (z above home): TAKEOFF climbs vertically where the vehicle is;
 WAYPOINT and LOITER_UNLIM fly straight to the item (lat/lon 0/0, or no position: here); LAND flies
 over its point at the current altitude, then descends to the item's altitude (no position: to the
-ground under the vehicle); RETURN_TO_LAUNCH flies over home at the current altitude and descends to
-it; DO and unknown commands, and ArduPilot's home (seq 0), fly nothing. Frames 0/5 are AMSL, 3/6
+ground under the vehicle); RETURN_TO_LAUNCH flies over where the vehicle armed (the autopilots' home)
+at the current altitude and descends to it; DO and unknown commands, and ArduPilot's home (seq 0), fly nothing. Frames 0/5 are AMSL, 3/6
 above home; 10/11 are above the terrain, which only the vehicle knows (``altitude_known``).
 """
 
@@ -28,8 +28,9 @@ TIE_M = 0.05  # legs this much farther from a sample than the nearest still coun
 
 
 def item_legs(item: MissionItem, seq: int, firmware: Firmware, pos: Point, frame: LocalFrame,
-              ground_z: float = 0.0) -> list[Point]:
-    """The points flying ``item`` visits from ``pos``, in order (empty: nothing to fly)."""
+              ground_z: float = 0.0, launch: Point = (0.0, 0.0, 0.0)) -> list[Point]:
+    """The points flying ``item`` visits from ``pos``, in order (empty: nothing to fly); ``launch``
+    is where the vehicle armed, its home to return to."""
     e, n, z = pos
     c = item.command
     if firmware is Firmware.ARDUPILOT and seq == 0:
@@ -42,7 +43,7 @@ def item_legs(item: MissionItem, seq: int, firmware: Firmware, pos: Point, frame
         we, wn = item_en(item, pos, frame)
         return [(we, wn, z), (we, wn, item_alt(item, frame) if item.has_position else ground_z)]
     if c == Cmd.NAV_RETURN_TO_LAUNCH:
-        return [(0.0, 0.0, z), (0.0, 0.0, 0.0)]
+        return [(launch[0], launch[1], z), launch]
     return []
 
 
@@ -65,14 +66,14 @@ def altitude_known(item: MissionItem) -> bool:
 
 def mission_route(items: Sequence[MissionItem], firmware: Firmware, frame: LocalFrame,
                   start: Point) -> tuple[np.ndarray, np.ndarray]:
-    """The vertices a vehicle at ``start`` visits flying ``items``: ((N, 3), known (N,)).
+    """The vertices a vehicle armed at ``start`` visits flying ``items``: ((N, 3), known (N,)).
 
     ``known[i]`` is False where the vertex's altitude is above terrain (not known here), and
     for every vertex after such one (they start from it).
     """
     pts, known, pos, ok = [start], [True], start, True
     for seq, item in enumerate(items):
-        legs = item_legs(item, seq, firmware, pos, frame, ground_z=start[2])
+        legs = item_legs(item, seq, firmware, pos, frame, ground_z=start[2], launch=start)
         ok = ok and (not legs or altitude_known(item))
         for p in legs:
             pts.append(p)
@@ -91,7 +92,8 @@ def fill_gaps(samples: np.ndarray, route: np.ndarray, known: np.ndarray) -> tupl
     of a corner cuts it, and near an obstacle that chord can fail a check the flight passed. Each
     sample is matched to the first leg, at or after the previous sample's (and not back along it),
     within ``TIE_M`` of the nearest such leg; between a sample on leg a and the next on leg b > a go the route's
-    vertices a+1..b (those whose altitude is known). The distances say how far the vehicle
+    vertices a+1..b (those whose altitude is known), and before a first sample on leg b the
+    vertices 0..b. The distances say how far the vehicle
     strayed from its mission, which is what bounds the error of filling the gaps so.
     """
     if len(samples) == 0 or len(route) < 2:
@@ -107,10 +109,23 @@ def fill_gaps(samples: np.ndarray, route: np.ndarray, known: np.ndarray) -> tupl
             dist[0] = math.inf  # back along the leg it was on: it is on a later leg flying back
         offsets[i] = float(dist.min())
         j = int(np.flatnonzero(dist <= offsets[i] + TIE_M)[0])
-        if i > 0:
-            out.extend(route[k] for k in range(cur + 1, cur + j + 1)
-                       if known[k] and np.linalg.norm(route[k] - out[-1]) > SAME_M and np.linalg.norm(route[k] - p) > SAME_M)
+        # before the first sample too: telemetry that began in the air starts with the route's start
+        out.extend(route[k] for k in range(cur + (i > 0), cur + j + 1)
+                   if known[k] and (not out or np.linalg.norm(route[k] - out[-1]) > SAME_M)
+                   and np.linalg.norm(route[k] - p) > SAME_M)
         out.append(p)
         cur, t_cur = cur + j, float(t[j])
     return np.asarray(out), offsets
 
+
+
+def launch_point(items: Sequence[MissionItem], frame: LocalFrame) -> Point:
+    """Where a vehicle flying ``items`` stands before take-off, when no sample says: under the
+    TAKEOFF item when it has a position (PX4 reads it; ArduPilot climbs where it stands, which
+    the builder puts at the same place), else home; on the ground at home's altitude."""
+    for item in items:
+        if item.command == Cmd.NAV_TAKEOFF:
+            if item.has_position and not (item.x == 0 and item.y == 0):
+                return (*item_en(item, (0.0, 0.0, 0.0), frame), 0.0)
+            break
+    return (0.0, 0.0, 0.0)

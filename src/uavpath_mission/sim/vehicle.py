@@ -9,7 +9,7 @@ mode and mission start, and a kinematic flight of the stored mission. No socket,
 send what they return. It never finishes. Messages to another system id are ignored.
 
 Flight model, in the ENU metres of ``LocalFrame(home)`` (z above home; it starts on the ground at
-home): a step every 0.1 s while flying; time left in a step after reaching an item goes on to the
+``pad_enu``, home by default): a step every 0.1 s while flying; time left in a step after reaching an item goes on to the
 next, so flight time does not depend on the step. A leg takes as long as its slowest axis
 (horizontal at the mission speed, climb/descent at their rates), flown straight at constant
 velocity, as ``mission.energy.mission_budget`` assumes; points are reached exactly (inside any
@@ -17,7 +17,8 @@ acceptance radius, so the item's param2 is not used). TAKEOFF climbs vertically 
 WAYPOINT flies to the item (lat/lon 0/0: here); DO_CHANGE_SPEED (param2 > 0) sets the speed; other
 DO/unknown commands, fence and rally items and ArduPilot's home (seq 0) are skipped. LAND flies at
 the current altitude over its point (0/0: here), descends to the item's altitude (the ground) and
-disarms; RETURN_TO_LAUNCH flies over home at the current altitude (no RTL climb), descends, disarms.
+disarms; RETURN_TO_LAUNCH flies over where it armed at the current altitude (no RTL climb), descends,
+disarms. The legs of each item are ``mission.route.item_legs``, the flown-track check's too.
 LOITER_UNLIM flies to its point and holds (the mission stays ACTIVE). Frames 0/5 are AMSL, 3/6 above
 home; the mock has no terrain model, so 10/11 (above terrain) are read as above home.
 MISSION_ITEM_REACHED(seq) for each completed NAV command (LAND/RTL on touchdown; a loiter never).
@@ -53,6 +54,7 @@ from ..link.messages import (
 )
 from ..link.server import VehicleMissionServer
 from ..mission.items import Cmd, Firmware, MissionItem, deg_to_e7
+from ..mission.route import item_legs
 
 MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_MISSION_START = 400, 176, 300
 MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED = 0, 2
@@ -71,7 +73,6 @@ HEARTBEAT_PERIOD_S = 1.0
 POSITION_PERIOD_S = {True: 0.2, False: 1.0}  # armed, disarmed
 ON_GROUND_M = 0.05
 NAV_REACHED = frozenset({Cmd.NAV_TAKEOFF, Cmd.NAV_WAYPOINT, Cmd.NAV_LAND, Cmd.NAV_RETURN_TO_LAUNCH})
-AMSL_FRAMES = frozenset({0, 5})
 
 
 def _int16(v: float) -> int:
@@ -92,7 +93,7 @@ class MockVehicle:
     def __init__(self, *, firmware: Firmware, home: Home, system_id: int = 1, component_id: int = 1,
                  request_kind: str | None = None, storage: str | None = None, capacity: int = 700,
                  cruise_speed_mps: float = 10.0, climb_rate_mps: float = 3.0, descent_rate_mps: float = 1.5,
-                 refuse: dict[int, int] | None = None) -> None:
+                 refuse: dict[int, int] | None = None, pad_enu: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         if not all(math.isfinite(v) and v > 0 for v in (cruise_speed_mps, climb_rate_mps, descent_rate_mps)):
             raise ValueError("cruise speed, climb and descent rates must be finite numbers > 0")
         self.firmware, self.home = firmware, home
@@ -110,8 +111,9 @@ class MockVehicle:
         self.speed_mps = cruise_speed_mps  # the mission's horizontal speed (DO_CHANGE_SPEED)
         self.track: list[tuple[float, float, float, float]] = []  # (t, east, north, up) while flying
         self.events: list[str] = []  # "12.3 s: armed", ...
-        self._pos, self._vel, self._heading_cdeg = [0.0, 0.0, 0.0], (0.0, 0.0, 0.0), 0
-        self._ground_z = 0.0  # the ground under the vehicle, above home
+        self._pos, self._vel, self._heading_cdeg = [float(v) for v in pad_enu], (0.0, 0.0, 0.0), 0
+        self._ground_z = float(pad_enu[2])  # the ground under the vehicle, above home
+        self._launch = tuple(self._pos)  # where it last armed: RETURN_TO_LAUNCH's home
         self._running = self._complete = False  # running: a mission was started and is not complete
         self._item: MissionItem | None = None  # the item ``_legs`` were made for
         self._legs: list[tuple[float, float, float]] = []
@@ -258,6 +260,7 @@ class MockVehicle:
     def _arm(self, now_s: float) -> bool:
         if not self.armed:
             self.armed = True
+            self._launch = tuple(self._pos)
             self._event(now_s, "armed")
             self._next_pos_s = min(self._next_pos_s, now_s + POSITION_PERIOD_S[True])
             if self.in_auto:
@@ -343,23 +346,10 @@ class MockVehicle:
 
     def _begin(self, item: MissionItem, seq: int) -> None:
         """The legs that fly ``item`` from where the vehicle is now."""
-        self._item, (e, n, z), c = item, self._pos, item.command
-        if c == Cmd.DO_CHANGE_SPEED and math.isfinite(item.param2) and item.param2 > 0:
+        self._item = item
+        if item.command == Cmd.DO_CHANGE_SPEED and math.isfinite(item.param2) and item.param2 > 0:
             self.speed_mps = float(item.param2)
-        if self.firmware is Firmware.ARDUPILOT and seq == 0:
-            self._legs = []  # home
-        elif c == Cmd.NAV_TAKEOFF:
-            self._legs = [(e, n, self._alt(item))]
-        elif c in (Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_UNLIM):
-            self._legs = [(*self._en(item), self._alt(item))]
-        elif c == Cmd.NAV_LAND:
-            we, wn = self._en(item)
-            ground = self._alt(item) if item.has_position else self._ground_z
-            self._legs = [(we, wn, z), (we, wn, ground)]
-        elif c == Cmd.NAV_RETURN_TO_LAUNCH:
-            self._legs = [(0.0, 0.0, z), (0.0, 0.0, 0.0)]
-        else:  # DO commands, unknown commands, fence/rally items: nothing to fly
-            self._legs = []
+        self._legs = item_legs(item, seq, self.firmware, tuple(self._pos), self.frame, self._ground_z, self._launch)
 
     def _fly_legs(self, budget: float) -> float:
         """Fly the item's legs for up to ``budget`` s: the time left once done, or -1 (under way, loitering)."""
@@ -403,14 +393,3 @@ class MockVehicle:
         else:
             self._end_mission(at_s)
         return out
-
-    def _en(self, item: MissionItem) -> tuple[float, float]:
-        """East/north of ``item`` (lat/lon 0/0, or no position: where the vehicle is)."""
-        if not item.has_position or (item.x == 0 and item.y == 0):
-            return self._pos[0], self._pos[1]
-        p = self.frame.to_enu(item.lat_deg, item.lon_deg, self.home.alt_amsl_m)[0]
-        return float(p[0]), float(p[1])
-
-    def _alt(self, item: MissionItem) -> float:
-        """Altitude above home (terrain frames: read as above home, the mock has no terrain)."""
-        return float(item.z) - self.home.alt_amsl_m if item.frame in AMSL_FRAMES else float(item.z)
