@@ -33,9 +33,11 @@ def test_distance_and_bearing_from_home_are_the_geodesic_ones(home, point):
     lat, lon, alt = LocalFrame(home).to_wgs84([point])
     azimuth, _, distance = GEOD.inv(home.lon_deg, home.lat_deg, lon[0], lat[0])
     assert distance == pytest.approx(math.hypot(east, north), abs=1e-3)
-    if math.hypot(east, north) > 1.0:
+    d = math.hypot(east, north)
+    if d > 1.0:
         expected = math.degrees(math.atan2(east, north))
-        assert (azimuth - expected + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=1e-6)
+        # the same 1 mm as the distance, across the bearing (pyproj's projection is that exact near home)
+        assert (azimuth - expected + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=math.degrees(1e-3 / d))
     assert alt[0] == pytest.approx(home.alt_amsl_m + up)
 
 
