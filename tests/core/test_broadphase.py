@@ -14,14 +14,15 @@ from hypothesis import strategies as st
 from strategies import HI, LO, SETTINGS, obstacles, paths, peaks
 
 from uavpath_mission.core.arrays import N_TERMS
-from uavpath_mission.core.broadphase import segment_candidates
+from uavpath_mission.core.broadphase import segment_cells
 from uavpath_mission.core.cost import path_terms_into
 from uavpath_mission.world.broadphase import (
-    broad_phase_level,
+    MIN_SOLIDS,
     broad_phase_pays,
+    cell_side_m,
     with_broad_phase,
 )
-from uavpath_mission.world.obstacles import Box, Cylinder, Sphere
+from uavpath_mission.world.obstacles import Box, Circle, Cylinder, Sphere
 from uavpath_mission.world.terrain import Peak, Terrain
 from uavpath_mission.world.world import World
 
@@ -92,10 +93,10 @@ def lattice_of_boxes(level):
 
 
 def visited_cells(arrays, p0, p1):
-    ids, count, _ = segment_candidates(np.asarray(p0, float), np.asarray(p1, float), arrays.grid_lo,
-                                       arrays.grid_cell_m, arrays.grid_n, arrays.grid_start,
-                                       arrays.grid_solids, arrays.grid_ground, np.empty(1, dtype=np.int64))
-    return set(ids[:count].tolist()) if count >= 0 else None
+    out = np.empty(int(arrays.grid_n.sum()), dtype=np.int64)
+    count = segment_cells(np.asarray(p0, float), np.asarray(p1, float), arrays.grid_lo, arrays.grid_cell_m,
+                          arrays.grid_n, out)
+    return set(out[:count].tolist()) if count >= 0 else None
 
 
 def crossed_cells(arrays, p0, p1, slack_m):
@@ -175,18 +176,41 @@ def test_clear_cells_are_inside_the_padded_band(arrays, data):
         assert np.all(agl <= arrays.agl_hi_m - arrays.terrain_pad_m)
 
 
-def test_level_grows_with_the_number_of_solids():
-    assert broad_phase_level(10, 3) == 2
-    assert broad_phase_level(64, 3) == 2
-    assert broad_phase_level(65, 3) == 3
-    assert broad_phase_level(1000, 3) == 4
-    assert broad_phase_level(1000, 2) == 4
-    assert broad_phase_level(2000, 2) == 5
+def spheres_world(n, radius_m, dimensions=3):
+    rng = np.random.default_rng(n)
+    solids = tuple(Sphere(tuple(rng.uniform(-50, 50, 2)) + (rng.uniform(10, 70),), radius_m) for _ in range(n))
+    return World(dimensions, LO, HI, obstacles=solids).compile(0.0)
+
+
+def test_cells_are_two_solid_sizes_unless_that_leaves_them_nearly_empty():
+    # 1000 spheres of 2 m diameter in 120 x 120 x 80 m: a cell holding 2 spheres' share of the
+    # volume is (2 * 1.152e6 / 1000) ** (1/3) = 13.2 m, more than 2 x 2 m.
+    assert cell_side_m(spheres_world(1000, 1.0), 3) == pytest.approx((2 * 120 * 120 * 80 / 1000) ** (1 / 3), rel=1e-4)
+    # Big spheres: the size wins (2 x 2 x 6 m, plus the kernel's 1 um).
+    assert cell_side_m(spheres_world(1000, 6.0), 3) == pytest.approx(24.0, rel=1e-4)
+    # Mixed sizes: the median, so one huge box does not coarsen the grid.
+    arrays = World(3, LO, HI, obstacles=(Sphere((0, 0, 40), 3.0),) * 5 + (Box((-50, -50, 0), (50, 50, 70)),)).compile(0.0)
+    assert cell_side_m(arrays._replace(spheres=np.repeat(arrays.spheres, 600, axis=0)), 3) == pytest.approx(12.0, rel=1e-4)
+
+
+def test_cells_over_hills_stay_fine_enough_for_the_ground_flags():
+    arrays = World(3, LO, HI, obstacles=(Sphere((0.0, 0.0, 40.0), 5.0),),
+                   terrain=Terrain((Peak(20.0, (0.0, 0.0)),))).compile(0.0)
+    assert cell_side_m(arrays, 3) == pytest.approx(120.002 / 16, rel=1e-6)
+    assert cell_side_m(arrays._replace(peaks=np.zeros((0, 4))), 3) == pytest.approx(120.002)  # one cell
+
+
+def test_2d_cells_follow_the_area():
+    world = World(2, LO, HI, obstacles=tuple(Circle((x, 0.0), 0.5) for x in np.linspace(-50, 50, 400)), altitude_m=10.0)
+    arrays = world.compile(0.0)
+    assert cell_side_m(arrays, 2) == pytest.approx((2 * 120.002 ** 2 / 400) ** 0.5, rel=1e-6)
+    grid = with_broad_phase(arrays, 2)
+    assert grid.grid_n[2] == 1 and grid.grid_n[0] == grid.grid_n[1] == math.ceil(120.002 / cell_side_m(arrays, 2))
 
 
 def test_grid_is_used_only_where_it_pays():
-    few = World(3, LO, HI, obstacles=(Sphere((0.0, 0.0, 40.0), 5.0),)).compile(0.0)
-    many = World(3, LO, HI, obstacles=tuple(Sphere((x / 20.0, 0.0, 40.0), 0.01) for x in range(-800, 800))).compile(0.0)
+    few = spheres_world(MIN_SOLIDS - 1, 2.0)
+    many = spheres_world(MIN_SOLIDS, 2.0)
     hilly = World(3, LO, HI, terrain=Terrain((Peak(20.0, (0.0, 0.0)),))).compile(0.0)
     assert not broad_phase_pays(few)
     assert broad_phase_pays(many)

@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from ._jit import kernel
+from .geometry import box_interval, cylinder_interval, sphere_interval
 
 GRID_SLACK_M = 1.0e-6
 
@@ -151,43 +152,36 @@ def _index(v, origin, size, n):
 
 
 @kernel
-def _append(buf, count, start, solids, cell):
-    """Append cell ``cell``'s list to ``buf`` (grown by doubling); returns (buf, count)."""
-    a = start[cell]
-    b = start[cell + 1]
-    need = count + (b - a)
-    if need > buf.shape[0]:
-        bigger = np.empty(max(need, 2 * buf.shape[0]), dtype=np.int64)
-        bigger[:count] = buf[:count]
-        buf = bigger
-    for m in range(a, b):
-        buf[count] = solids[m]
-        count += 1
-    return buf, count
+def solid_interval(p0, p1, spheres, cylinders, boxes, s):
+    """Parameter interval of the segment inside solid id ``s`` (spheres, cylinders, boxes)."""
+    ns = spheres.shape[0]
+    nc = cylinders.shape[0]
+    if s < ns:
+        return sphere_interval(p0, p1, spheres[s, 0], spheres[s, 1], spheres[s, 2], spheres[s, 3])
+    if s < ns + nc:
+        c = s - ns
+        return cylinder_interval(p0, p1, cylinders[c, 0], cylinders[c, 1], cylinders[c, 2], cylinders[c, 3],
+                                 cylinders[c, 4])
+    b = s - ns - nc
+    return box_interval(p0, p1, boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3], boxes[b, 4], boxes[b, 5])
 
 
 @kernel
-def _sorted_unique(buf, count):
-    """Sort ``buf[:count]`` in place and drop repeats (insertion sort for the usual short lists)."""
-    if count > 32:
-        buf[:count] = np.sort(buf[:count])
-    for i in range(1, count):
-        v = buf[i]
-        j = i - 1
-        while j >= 0 and buf[j] > v:
-            buf[j + 1] = buf[j]
-            j -= 1
-        buf[j + 1] = v
-    m = 0
-    for i in range(count):
-        if m == 0 or buf[i] != buf[m - 1]:
-            buf[m] = buf[i]
-            m += 1
-    return m
+def insert_sorted(ids, count, s):
+    """Insert ``s`` into the ascending ``ids[:count]`` unless it is there; returns the new count."""
+    m = count
+    while m > 0 and ids[m - 1] > s:
+        m -= 1
+    if m > 0 and ids[m - 1] == s:
+        return count
+    for q in range(count, m, -1):
+        ids[q] = ids[q - 1]
+    ids[m] = s
+    return count + 1
 
 
 @kernel
-def _axis_walk(v0, v1, origin, size, n):
+def axis_walk(v0, v1, origin, size, n):
     """(first cell, last cell, t of the first crossing, t between crossings) on one axis."""
     a = _index(v0, origin, size, n)
     b = _index(v1, origin, size, n)
@@ -199,39 +193,38 @@ def _axis_walk(v0, v1, origin, size, n):
 
 
 @kernel
-def segment_candidates(p0, p1, grid_lo, cell_m, n, start, solids, flags, buf):
-    """(buffer of solid ids, count, ground flagged) for the cells the segment visits; count -1 off
-    the grid. ``buf`` is scratch space, returned (grown if it was too small) for the next call.
+def walk_step(i, j, k, i1, j1, k1, ti, tj, tk, di, dj, dk):
+    """One DDA step to the face neighbour whose boundary comes first: the new (i, j, k, ti, tj, tk).
 
-    The walk takes exactly ``sum |last - first|`` steps, each to a face neighbour on the axis
-    whose next boundary comes first, so it always ends in the end point's cell. Scalars, not
-    small arrays, and a reused buffer keep it free of allocations.
+    Axes already at their last cell never step again: their t is pushed to infinity. A walk of
+    ``|i1 - i| + |j1 - j| + |k1 - k|`` steps therefore ends in the end point's cell.
     """
-    i, i1, ti, di = _axis_walk(p0[0], p1[0], grid_lo[0], cell_m[0], n[0])
-    j, j1, tj, dj = _axis_walk(p0[1], p1[1], grid_lo[1], cell_m[1], n[1])
-    k, k1, tk, dk = _axis_walk(p0[2], p1[2], grid_lo[2], cell_m[2], n[2])
-    if i < 0 or i1 < 0 or j < 0 or j1 < 0 or k < 0 or k1 < 0:
-        return buf, -1, True
-    si = 1 if i1 > i else -1
-    sj = 1 if j1 > j else -1
-    sk = 1 if k1 > k else -1
-    nx = n[0]
-    nxy = n[0] * n[1]
-    cell = i + nx * j + nxy * k
-    buf, count = _append(buf, 0, start, solids, cell)
-    flagged = flags[cell] != 0
-    for _ in range(abs(i1 - i) + abs(j1 - j) + abs(k1 - k)):
-        # Axes already at their last cell never step again: their t is pushed to infinity.
-        if i != i1 and (j == j1 or ti <= tj) and (k == k1 or ti <= tk):
-            i += si
-            ti = ti + di if i != i1 else math.inf
-        elif j != j1 and (k == k1 or tj <= tk):
-            j += sj
-            tj = tj + dj if j != j1 else math.inf
-        else:
-            k += sk
-            tk = tk + dk if k != k1 else math.inf
-        cell = i + nx * j + nxy * k
-        buf, count = _append(buf, count, start, solids, cell)
-        flagged = flagged or flags[cell] != 0
-    return buf, _sorted_unique(buf, count), flagged
+    if i != i1 and (j == j1 or ti <= tj) and (k == k1 or ti <= tk):
+        i += 1 if i1 > i else -1
+        ti = ti + di if i != i1 else math.inf
+    elif j != j1 and (k == k1 or tj <= tk):
+        j += 1 if j1 > j else -1
+        tj = tj + dj if j != j1 else math.inf
+    else:
+        k += 1 if k1 > k else -1
+        tk = tk + dk if k != k1 else math.inf
+    return i, j, k, ti, tj, tk
+
+
+@kernel
+def segment_cells(p0, p1, grid_lo, cell_m, n, out):
+    """Number of cells the segment visits, their ids in ``out`` in walk order; -1 off the grid.
+
+    The cost kernel's walk (``cost._leg_collision``); ``out`` needs ``n[0] + n[1] + n[2]`` entries.
+    """
+    i, i1, ti, di = axis_walk(p0[0], p1[0], grid_lo[0], cell_m[0], n[0])
+    j, j1, tj, dj = axis_walk(p0[1], p1[1], grid_lo[1], cell_m[1], n[1])
+    k, k1, tk, dk = axis_walk(p0[2], p1[2], grid_lo[2], cell_m[2], n[2])
+    if min(i, i1, j, j1, k, k1) < 0:
+        return -1
+    steps = abs(i1 - i) + abs(j1 - j) + abs(k1 - k)
+    for q in range(steps + 1):
+        out[q] = i + n[0] * (j + n[1] * k)
+        if q < steps:
+            i, j, k, ti, tj, tk = walk_step(i, j, k, i1, j1, k1, ti, tj, tk, di, dj, dk)
+    return steps + 1

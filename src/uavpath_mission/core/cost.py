@@ -12,8 +12,7 @@ import numpy as np
 from numba import prange
 
 from ._jit import kernel
-from .arrays import N_TERMS
-from .broadphase import segment_candidates
+from .broadphase import axis_walk, insert_sorted, solid_interval, walk_step
 from .geometry import (
     box_interval,
     cylinder_interval,
@@ -42,82 +41,150 @@ def _is_ground_leg(path, j):
 
 
 @kernel
-def _solid_chord(p0, p1, world, s):
-    """Parameter interval of the segment inside solid id ``s`` (spheres, cylinders, boxes)."""
-    ns = world.spheres.shape[0]
-    nc = world.cylinders.shape[0]
-    if s < ns:
-        q = world.spheres[s]
-        return sphere_interval(p0, p1, q[0], q[1], q[2], q[3])
-    if s < ns + nc:
-        c = world.cylinders[s - ns]
-        return cylinder_interval(p0, p1, c[0], c[1], c[2], c[3], c[4])
-    b = world.boxes[s - ns - nc]
-    return box_interval(p0, p1, b[0], b[1], b[2], b[3], b[4], b[5])
+def hit_buffer(world):
+    """Scratch space for the broad phase's hit list: one entry per solid (none without a grid)."""
+    n_solids = world.spheres.shape[0] + world.cylinders.shape[0] + world.boxes.shape[0]
+    return np.empty(n_solids if world.grid_n[0] > 0 else 0, dtype=np.int64)
+
+
+GROUND_NONE = 0  # no ground test
+GROUND_ALL = 1  # every leg
+GROUND_FLIGHT = 2  # every leg but a vertical take-off or landing (``_is_ground_leg``)
 
 
 @kernel
-def candidate_buffer(world):
-    """Scratch space for the broad phase's candidate list (empty without a grid)."""
-    return np.empty(16 if world.grid_n[0] > 0 else 0, dtype=np.int64)
+def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset):
+    """The five cost terms of paths ``first .. last - 1`` of ``paths`` (P, K, 3) into
+    ``out[p - offset]`` (see ``arrays.TERM_*``).
+
+    The whole loop over paths, legs and solids sits in this one kernel on purpose: a kernel
+    that is not inlined takes and releases every array it is handed (the world has 14), two
+    atomic updates apiece, which per leg cost more than a dozen sphere tests. Here that
+    happens once per call.
+
+    A leg tests every solid, kind by kind (the order of the ids), unless the world has a
+    broad-phase grid and both ends lie on it. Then it walks its cells
+    (``broadphase.axis_walk``/``walk_step``) and runs the exact test on every solid listed in
+    a visited cell, once per leg (``seen``); the ids it enters are kept ascending (``hits``, one
+    entry per solid) and their chords summed in id order afterwards, and the ground is tested
+    only when a visited cell is flagged: the sums of testing everything, to the last bit.
+    """
+    s = world.spheres
+    c = world.cylinders
+    b = world.boxes
+    ns = s.shape[0]
+    nc = c.shape[0]
+    n = world.grid_n
+    gridded = n[0] > 0
+    grid_lo = world.grid_lo
+    cell_m = world.grid_cell_m
+    start = world.grid_start
+    solids = world.grid_solids
+    flags = world.grid_ground
+    # The leg's ends are copied into two small arrays of this call: row views of the path would
+    # be reference-counted leg by leg.
+    p0 = np.empty(3)
+    p1 = np.empty(3)
+    hits = hit_buffer(world)
+    # seen[s] == leg number: solid s was already tested on this leg (it is listed in several cells).
+    seen = np.full(hits.shape[0], -1, dtype=np.int64)
+    leg_no = 0
+    band_lo = world.agl_lo_m + world.terrain_pad_m
+    band_hi = world.agl_hi_m - world.terrain_pad_m
+    for p in range(first, last):
+        path = paths[p]
+        length = 0.0
+        solid_len = 0.0
+        solid_count = 0.0
+        terrain_len = 0.0
+        for j in range(path.shape[0] - 1):
+            for axis in range(3):
+                p0[axis] = path[j, axis]
+                p1[axis] = path[j + 1, axis]
+            dx = p1[0] - p0[0]
+            dy = p1[1] - p0[1]
+            dz = p1[2] - p0[2]
+            seg_len = math.sqrt(dx * dx + dy * dy + dz * dz)
+            length += seg_len
+            inside = 0.0
+            count = 0
+            flagged = True
+            walked = False
+            if gridded:
+                # DDA state per axis: cell, last cell, t of the next crossing, t between crossings.
+                # Only scalars cross kernel boundaries here (arrays would be reference-counted).
+                i, i1, ti, di = axis_walk(p0[0], p1[0], grid_lo[0], cell_m[0], n[0])
+                j_, j1, tj, dj = axis_walk(p0[1], p1[1], grid_lo[1], cell_m[1], n[1])
+                k, k1, tk, dk = axis_walk(p0[2], p1[2], grid_lo[2], cell_m[2], n[2])
+                if min(i, i1, j_, j1, k, k1) >= 0:  # both ends on the grid
+                    walked = True
+                    flagged = False
+                    steps = abs(i1 - i) + abs(j1 - j_) + abs(k1 - k)
+                    for q in range(steps + 1):
+                        cell = i + n[0] * (j_ + n[1] * k)
+                        flagged = flagged or flags[cell] != 0
+                        for m in range(start[cell], start[cell + 1]):
+                            sid = solids[m]
+                            if seen[sid] == leg_no:
+                                continue
+                            seen[sid] = leg_no
+                            if sid < ns:
+                                t_in, t_out = sphere_interval(p0, p1, s[sid, 0], s[sid, 1], s[sid, 2], s[sid, 3])
+                            elif sid < ns + nc:
+                                r = sid - ns
+                                t_in, t_out = cylinder_interval(p0, p1, c[r, 0], c[r, 1], c[r, 2], c[r, 3], c[r, 4])
+                            else:
+                                r = sid - ns - nc
+                                t_in, t_out = box_interval(p0, p1, b[r, 0], b[r, 1], b[r, 2], b[r, 3], b[r, 4],
+                                                           b[r, 5])
+                            if t_out > t_in:
+                                count = insert_sorted(hits, count, sid)
+                        if q < steps:
+                            i, j_, k, ti, tj, tk = walk_step(i, j_, k, i1, j1, k1, ti, tj, tk, di, dj, dk)
+                    for m in range(count):
+                        t_in, t_out = solid_interval(p0, p1, s, c, b, hits[m])
+                        inside += (t_out - t_in) * seg_len
+            if not walked:
+                for i in range(s.shape[0]):
+                    t_in, t_out = sphere_interval(p0, p1, s[i, 0], s[i, 1], s[i, 2], s[i, 3])
+                    if t_out > t_in:
+                        inside += (t_out - t_in) * seg_len
+                        count += 1
+                for i in range(c.shape[0]):
+                    t_in, t_out = cylinder_interval(p0, p1, c[i, 0], c[i, 1], c[i, 2], c[i, 3], c[i, 4])
+                    if t_out > t_in:
+                        inside += (t_out - t_in) * seg_len
+                        count += 1
+                for i in range(b.shape[0]):
+                    t_in, t_out = box_interval(p0, p1, b[i, 0], b[i, 1], b[i, 2], b[i, 3], b[i, 4], b[i, 5])
+                    if t_out > t_in:
+                        inside += (t_out - t_in) * seg_len
+                        count += 1
+            leg_no += 1
+            solid_len += inside
+            solid_count += count
+            if (world.terrain_on > 0.0 and flagged and ground_mode != GROUND_NONE
+                    and (ground_mode == GROUND_ALL or not _is_ground_leg(path, j))):
+                terrain_len += segment_ground_length(p0, p1, world.peaks, band_lo, band_hi, world.terrain_pad_m,
+                                                     world.terrain_max_step_m)
+        row = out[p - offset]
+        row[0] = length
+        row[1] = solid_len
+        row[2] = solid_count
+        row[3] = terrain_len
+        row[4] = max(0.0, length - op_range_m)
 
 
 @kernel
 def segment_collision(p0, p1, world, check_ground):
     """(length inside inflated solids, solids entered, length out of the ground band) of a segment."""
-    inside, count, ground, _ = segment_collision_buf(p0, p1, world, check_ground, candidate_buffer(world))
-    return inside, count, ground
-
-
-@kernel
-def segment_collision_buf(p0, p1, world, check_ground, buf):
-    """``segment_collision`` with the caller's candidate buffer; returns it (maybe grown) last.
-
-    With a broad-phase grid only the solids listed in the visited cells are tested, in id
-    order, and the ground only when a visited cell is flagged: the same sums as testing all.
-    """
-    dx = p1[0] - p0[0]
-    dy = p1[1] - p0[1]
-    dz = p1[2] - p0[2]
-    seg_len = math.sqrt(dx * dx + dy * dy + dz * dz)
-    inside = 0.0
-    count = 0
-    flagged = True
-    n = -1
-    if world.grid_n[0] > 0:
-        buf, n, flagged = segment_candidates(p0, p1, world.grid_lo, world.grid_cell_m, world.grid_n,
-                                             world.grid_start, world.grid_solids, world.grid_ground, buf)
-        for m in range(n):
-            t_in, t_out = _solid_chord(p0, p1, world, buf[m])
-            if t_out > t_in:
-                inside += (t_out - t_in) * seg_len
-                count += 1
-    if n < 0:  # no grid, or the segment leaves it: every solid, kind by kind (same id order)
-        s = world.spheres
-        for i in range(s.shape[0]):
-            t_in, t_out = sphere_interval(p0, p1, s[i, 0], s[i, 1], s[i, 2], s[i, 3])
-            if t_out > t_in:
-                inside += (t_out - t_in) * seg_len
-                count += 1
-        c = world.cylinders
-        for i in range(c.shape[0]):
-            t_in, t_out = cylinder_interval(p0, p1, c[i, 0], c[i, 1], c[i, 2], c[i, 3], c[i, 4])
-            if t_out > t_in:
-                inside += (t_out - t_in) * seg_len
-                count += 1
-        b = world.boxes
-        for i in range(b.shape[0]):
-            t_in, t_out = box_interval(p0, p1, b[i, 0], b[i, 1], b[i, 2], b[i, 3], b[i, 4], b[i, 5])
-            if t_out > t_in:
-                inside += (t_out - t_in) * seg_len
-                count += 1
-    ground = 0.0
-    if check_ground and world.terrain_on > 0.0 and flagged:
-        lo = world.agl_lo_m + world.terrain_pad_m
-        hi = world.agl_hi_m - world.terrain_pad_m
-        ground = segment_ground_length(p0, p1, world.peaks, lo, hi, world.terrain_pad_m,
-                                       world.terrain_max_step_m)
-    return inside, count, ground, buf
+    leg = np.empty((1, 2, 3))
+    for axis in range(3):
+        leg[0, 0, axis] = p0[axis]
+        leg[0, 1, axis] = p1[axis]
+    terms = np.empty((1, 5))
+    _rows_terms(leg, 0, 1, world, math.inf, GROUND_ALL if check_ground else GROUND_NONE, terms, 0)
+    return terms[0, 1], int(terms[0, 2]), terms[0, 3]
 
 
 @kernel
@@ -130,53 +197,63 @@ def segment_solid_terms(p0, p1, world):
 @kernel
 def path_terms_into(path, world, op_range_m, out):
     """Write the five cost terms of one (K, 3) path into ``out`` (see ``arrays.TERM_*``)."""
-    length = 0.0
-    solid_len = 0.0
-    solid_count = 0.0
-    terrain_len = 0.0
-    buf = candidate_buffer(world)
-    for j in range(path.shape[0] - 1):
-        p0 = path[j]
-        p1 = path[j + 1]
-        dx = p1[0] - p0[0]
-        dy = p1[1] - p0[1]
-        dz = p1[2] - p0[2]
-        length += math.sqrt(dx * dx + dy * dy + dz * dz)
-        inside, count, ground, buf = segment_collision_buf(p0, p1, world, not _is_ground_leg(path, j), buf)
-        solid_len += inside
-        solid_count += count
-        terrain_len += ground
-    out[0] = length
-    out[1] = solid_len
-    out[2] = solid_count
-    out[3] = terrain_len
-    out[4] = max(0.0, length - op_range_m)
+    terms = np.empty((1, 5))
+    _rows_terms(np.ascontiguousarray(path).reshape((1, path.shape[0], 3)), 0, 1, world, op_range_m,
+                GROUND_FLIGHT, terms, 0)
+    for t in range(5):
+        out[t] = terms[0, t]
+
+
+@kernel
+def _fitness(length, solid_len, solid_count, terrain_len, op_excess, params):
+    return length + params.w1 * (solid_len + solid_count + terrain_len) + params.w2 * op_excess
 
 
 @kernel
 def fitness(terms, params):
     """Paper Eq. 21 with Eq. 19's "+1 per collision": the scalar every planner minimises."""
-    collision = terms[1] + terms[2] + terms[3]
-    return terms[0] + params.w1 * collision + params.w2 * terms[4]
+    return _fitness(terms[0], terms[1], terms[2], terms[3], terms[4], params)
 
 
 @kernel
 def path_cost(path, world, params):
     """Fitness of one (K, 3) path."""
-    terms = np.empty(N_TERMS)
+    terms = np.empty(5)
     path_terms_into(path, world, params.op_range_m, terms)
     return fitness(terms, params)
 
 
+# A parallel batch is cut into at most this many blocks of rows, one ``_rows_terms`` call each:
+# enough to share among the threads, few enough that the per-call cost stays negligible.
+# (The thread count itself cannot be read inside a kernel cached on disk.)
+MAX_BLOCKS = 16
+
+
+@kernel
+def _chunks(n_rows):
+    return min(n_rows, MAX_BLOCKS)
+
+
 @kernel(parallel=True)
 def batch_cost(paths, world, params, out):
-    """Fitness of P paths, ``paths`` (P, K, 3), into ``out`` (P,), one thread per path."""
-    for p in prange(paths.shape[0]):
-        out[p] = path_cost(paths[p], world, params)
+    """Fitness of P paths, ``paths`` (P, K, 3), into ``out`` (P,), in blocks of rows per thread."""
+    n_paths = paths.shape[0]
+    blocks = _chunks(n_paths)
+    for blk in prange(blocks):
+        first = blk * n_paths // blocks
+        last = (blk + 1) * n_paths // blocks
+        terms = np.empty((last - first, 5))
+        _rows_terms(paths, first, last, world, params.op_range_m, GROUND_FLIGHT, terms, first)
+        for p in range(first, last):
+            out[p] = fitness(terms[p - first], params)
 
 
 @kernel(parallel=True)
 def batch_terms(paths, world, params, out):
     """Cost terms of P paths into ``out`` (P, N_TERMS)."""
-    for p in prange(paths.shape[0]):
-        path_terms_into(paths[p], world, params.op_range_m, out[p])
+    n_paths = paths.shape[0]
+    blocks = _chunks(n_paths)
+    for blk in prange(blocks):
+        first = blk * n_paths // blocks
+        last = (blk + 1) * n_paths // blocks
+        _rows_terms(paths, first, last, world, params.op_range_m, GROUND_FLIGHT, out, 0)

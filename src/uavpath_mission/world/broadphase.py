@@ -1,11 +1,12 @@
-"""The cost kernel's broad phase: the square decomposition's lattice with per-cell solid lists.
+"""The cost kernel's broad phase: a uniform grid of cube cells with per-cell solid lists.
 
 ``with_broad_phase(arrays)`` returns the same compiled world with the grid filled in (see
-``core.broadphase`` for what a cell holds and why the walk is exact). The grid is the level-L
-square lattice of ``world.decomposition`` (side ``a_L = min(W, H) / 8 / 2**(L - 1)``, cube
-cells in 3-D, one unbounded layer in 2-D) with the last row and column running past the bounds
-instead of being clipped. L grows with the number of solids so that a cell lists about as
-many solids at 10 000 as at 10.
+``core.broadphase`` for what a cell holds and why the walk is exact). The cell side comes from
+the solids (``cell_side_m``): about two typical solid sizes, and never so small that a cell
+holds less than two solids' share of the world. Over hills it is also at most the level-2 side
+of the square decomposition (``a_2 = min(W, H) / 16``), so the ground flags stay useful. The
+last row and column run past the bounds instead of being clipped; 2-D worlds get one unbounded
+layer. ``level=L`` instead asks for the decomposition's level-L lattice (the tests use it).
 """
 
 from __future__ import annotations
@@ -21,42 +22,78 @@ from .decomposition import LEVEL1_DIVISIONS, TERRAIN_MAX_SAMPLES, TERRAIN_TOL_M
 
 BASE_LEVEL = 2
 MAX_CELLS = 1 << 21  # ~2 M cells: 17 MB of offsets and flags at most
-SOLIDS_PER_LEVEL_CELL = 64  # each finer level takes 8x (3-D) or 4x (2-D) as many solids
-MIN_SOLIDS = 1500  # below this, testing every solid is faster than walking the grid
+SIZES_PER_CELL = 2.0  # cell side / median solid size
+SOLIDS_PER_CELL = 2.0  # a cell is at least this many solids' share of the world's volume (area)
+MIN_SOLIDS = 32  # below this, testing every solid is as fast as walking the grid
 # Points this far outside the bounds still fall in the grid (rounding in the planners' clamps).
 GRID_PAD_M = 1.0e-3
 
 
+def n_solids_of(arrays: WorldArrays) -> int:
+    return arrays.spheres.shape[0] + arrays.cylinders.shape[0] + arrays.boxes.shape[0]
+
+
 def broad_phase_pays(arrays: WorldArrays) -> bool:
-    """Whether the grid makes scoring cheaper: many solids, or hills whose test it can skip.
+    """Whether the grid makes scoring cheaper: more than a few dozen solids, or hills.
 
-    Measured by ``benchmarks/broad_phase.py`` (one core, random 8-point paths): testing every
-    solid costs about 2-3 ns per sphere and segment (the loops vectorise), so the walk (~20 ns a
-    cell) pays only from about 1200 spheres (2000: 1.5x, 10 000: 3x). Over hills most legs
-    skip the sampled ground test, which does pay (fig12: 1.4x).
+    Measured by ``benchmarks/broad_phase.py`` (one core, 10-point paths through the world):
+    testing every solid costs about 2.7 ns per solid and leg, walking the grid about 10 ns a
+    cell plus ~6 ns per listed solid, so the grid breaks even near 30 spheres and is twice as
+    fast from 100 on (see ``docs/decomposition.md``). Over hills most legs skip the sampled ground test,
+    which pays with any number of solids.
     """
-    n_solids = arrays.spheres.shape[0] + arrays.cylinders.shape[0] + arrays.boxes.shape[0]
     hills = arrays.terrain_on > 0.0 and arrays.peaks.shape[0] > 0
-    return hills or n_solids >= MIN_SOLIDS
+    return hills or n_solids_of(arrays) >= MIN_SOLIDS
 
 
-def broad_phase_level(n_solids: int, dimensions: int) -> int:
-    """Lattice level for ``n_solids``: 2 up to 64 solids, one level finer per 8x (4x in 2-D)."""
-    per_level = 8.0 if dimensions == 3 else 4.0
-    if n_solids <= SOLIDS_PER_LEVEL_CELL:
-        return BASE_LEVEL
-    return BASE_LEVEL + math.ceil(math.log(n_solids / SOLIDS_PER_LEVEL_CELL, per_level))
+def _level_side(extent: np.ndarray, level: int) -> float:
+    return float(min(extent[0], extent[1])) / LEVEL1_DIVISIONS / 2 ** (level - 1)
 
 
-def with_broad_phase(arrays: WorldArrays, dimensions: int, level: int | None = None) -> WorldArrays:
-    """``arrays`` with its broad-phase grid; ``level`` None picks it from the solid count."""
-    n_solids = arrays.spheres.shape[0] + arrays.cylinders.shape[0] + arrays.boxes.shape[0]
-    if level is None:
-        level = broad_phase_level(n_solids, dimensions)
+def _solid_sizes(arrays: WorldArrays, dimensions: int) -> np.ndarray:
+    """Each solid's largest extent along the grid's axes (x and y only in 2-D)."""
+    axes = 3 if dimensions == 3 else 2
+    s, c, b = arrays.spheres, arrays.cylinders, arrays.boxes
+    sizes = [2.0 * s[:, 3], 2.0 * c[:, 2]]
+    if axes == 3:
+        sizes[1] = np.maximum(sizes[1], c[:, 4] - c[:, 3])
+    sizes.append(np.max(b[:, 3:3 + axes] - b[:, :axes], axis=1) if b.shape[0] else np.zeros(0))
+    return np.concatenate(sizes)
+
+
+def cell_side_m(arrays: WorldArrays, dimensions: int) -> float:
+    """Cube side of the grid: ``max(2 x median solid size, side holding 2 solids' share)``.
+
+    Chosen by measurement (``benchmarks/broad_phase.py --sides``): with cells much smaller than
+    a solid every solid is listed, and re-tested, in many cells; with cells much larger a leg
+    tests solids far from it. Between 1 and 2 solid sizes the cost per leg is flat to ±10 %.
+    """
+    lo = arrays.bounds_lo - GRID_PAD_M
+    hi = arrays.bounds_hi + GRID_PAD_M
+    extent = (hi - lo)[: 3 if dimensions == 3 else 2]
+    n = max(n_solids_of(arrays), 1)
+    share = (SOLIDS_PER_CELL * float(np.prod(extent)) / n) ** (1.0 / extent.size)
+    sizes = _solid_sizes(arrays, dimensions)
+    typical = float(np.median(sizes)) if sizes.size else 0.0
+    side = max(SIZES_PER_CELL * typical, share)
+    if arrays.terrain_on > 0.0 and arrays.peaks.shape[0] > 0:
+        side = min(side, _level_side(hi - lo, BASE_LEVEL))
+    return min(side, float(np.max(extent)))
+
+
+def with_broad_phase(arrays: WorldArrays, dimensions: int, level: int | None = None,
+                     side_m: float | None = None) -> WorldArrays:
+    """``arrays`` with its broad-phase grid: cells of ``side_m``, of the level-``level``
+    lattice, or (both None) of ``cell_side_m``."""
     lo = arrays.bounds_lo - GRID_PAD_M
     hi = arrays.bounds_hi + GRID_PAD_M
     extent = hi - lo
-    side = float(min(extent[0], extent[1])) / LEVEL1_DIVISIONS / 2 ** (level - 1)
+    if side_m is not None:
+        side = float(side_m)
+    elif level is not None:
+        side = _level_side(extent, level)
+    else:
+        side = cell_side_m(arrays, dimensions)
     n = np.ones(3, dtype=np.int64)
     n[:2] = np.ceil(extent[:2] / side).astype(np.int64)
     if dimensions == 3:
