@@ -1,10 +1,12 @@
 """Cost per path with and without the kernel's broad-phase grid, side by side in one process.
 
-    python benchmarks/broad_phase.py [--threads 1] [--repeats 7]
+    python benchmarks/broad_phase.py [--threads 1] [--repeats 7] [--sides]
 
 Random spheres (10 to 10 000, total volume held near 11 % of a 100 m cube) and the shipped
 fig12 terrain scenario; 200 random 8-point paths; the median of ``--repeats`` timings of one
-``batch_cost`` call. Both arrays give bit-identical costs (checked here too).
+``batch_cost`` call. Both arrays give bit-identical costs (checked here too). ``--sides`` also
+times the grid at 0.5x to 4x the cell side ``cell_side_m`` picks, on ``scaling.py``'s corridor
+paths (K = 8), to show where the choice sits.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from uavpath_mission.cli.study import problem_of
 from uavpath_mission.core.arrays import CostParams
 from uavpath_mission.core.cost import batch_cost
 from uavpath_mission.scenario.load import load_scenario
-from uavpath_mission.world.broadphase import with_broad_phase
+from uavpath_mission.world.broadphase import cell_side_m, with_broad_phase
 from uavpath_mission.world.obstacles import Sphere
 from uavpath_mission.world.world import World
 
@@ -55,6 +57,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--sides", action="store_true")
     args = ap.parse_args()
     numba.set_num_threads(args.threads)
     rng = np.random.default_rng(1)
@@ -72,6 +75,22 @@ def main() -> None:
     paths = rng.uniform(problem.lo, problem.hi, (200, 8, 3))
     gridded = with_broad_phase(problem.arrays, 3)
     print(_row("fig12 (hills)", paths, gridded, problem.params, args.repeats))
+    if args.sides:
+        _sides(args.repeats)
+
+
+def _sides(repeats: int) -> None:
+    from scaling import PARAMS, corridor_paths, sphere_world
+
+    factors = (0.5, 0.75, 1.0, 1.5, 2.0, 4.0)
+    paths = corridor_paths(200, 8)
+    print("\n| spheres | chosen side (m) | " + " | ".join(f"{f}x" for f in factors) + " |")
+    print("|---|---|" + "---|" * len(factors))
+    for n in (100, 1000, 10000):
+        _, arrays = sphere_world(n)
+        side = cell_side_m(arrays, 3)
+        cells = [_median_us(paths, with_broad_phase(arrays, 3, side_m=f * side), PARAMS, repeats) for f in factors]
+        print(f"| {n} | {side:.1f} | " + " | ".join(f"{c:.2f}" for c in cells) + " |")
 
 
 if __name__ == "__main__":
