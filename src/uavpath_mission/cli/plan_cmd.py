@@ -12,8 +12,6 @@ from typing import TextIO
 from ..errors import InputError, LinkError, PlanningError
 from ..files import write_atomic
 from ..planning.registry import PLANNERS
-from ..planning.run import plan
-from ..safety.validator import validate_path
 from ..scenario.load import (
     MAX_ITERATIONS,
     MAX_POPULATION,
@@ -21,8 +19,6 @@ from ..scenario.load import (
     MAX_WAYPOINTS,
     load_scenario,
 )
-from ..world.decomposition import decompose
-from . import fly_cmd  # --fly
 from .args import check_out_dir, check_plot_target, positive_int
 from .exit_codes import ExitCode
 from .export import add_export_arguments, build_export, export_summary, write_export
@@ -66,6 +62,13 @@ def _speed(text: str) -> float:
     return v
 
 
+def _fly():
+    """The fly command's module, imported only for ``--fly``."""
+    from . import fly_cmd
+
+    return fly_cmd
+
+
 def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
     check_plot_target(args.plot)
     check_out_dir(args.out)
@@ -73,6 +76,10 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         raise InputError(f"--cells-level {args.cells_level}: levels are 1 to 4")
     if args.fly and args.connect is None:  # --fly
         raise InputError("--fly needs --upload CONN (the vehicle to fly)")
+    # Imported here, not above, so that ``plan --help`` loads no Numba kernel module.
+    from ..planning.run import plan
+    from ..safety.validator import validate_path
+
     scenario = load_scenario(args.scenario)
     cfg = scenario.planner
     overrides = {"algorithm": args.algorithm, "seed": args.seed, "iterations": args.iterations,
@@ -111,6 +118,8 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
 
         cells = None
         if args.cells is not None:
+            from ..world.decomposition import decompose
+
             cells = decompose(scenario.world, problem.arrays, shape=args.cells, level=args.cells_level)
         files.append(str(plan_figure(args.plot, scenario, result.path, cells)))
     if export is not None and args.out is not None:
@@ -124,7 +133,7 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         # Only a validated path that became a checked mission gets here; upload() verifies it.
         try:
             if args.fly:  # --fly: upload, verify, then fly on the same link (time limit: 2x the budget + 60 s)
-                summary["upload"], summary["fly"] = fly_cmd.upload_and_fly(
+                summary["upload"], summary["fly"] = _fly().upload_and_fly(
                     export.plan, scenario, args, stderr, 2.0 * export.budget.flight_time_s + 60.0)
             else:
                 summary["upload"] = upload(export.plan, args, stderr)
@@ -136,7 +145,7 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
     else:
         stdout.write(summary_table(summary))
         if summary.get("fly"):  # --fly
-            stdout.write(f"fly  {fly_cmd.fly_line(summary['fly'])}\n")
+            stdout.write(f"fly  {_fly().fly_line(summary['fly'])}\n")
     if result.stuck_at is not None:
         where = ", ".join(f"{c:.2f}" for c in result.stuck_at)
         stderr.write(f"error: {scenario.source}: {result.planner} is stuck in a local minimum at ({where})\n")
@@ -151,7 +160,7 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
     if upload_error is not None:
         stderr.write(f"error: {upload_error}\n")
         return ExitCode.FAILED
-    if summary.get("fly") and fly_cmd.fly_problem(summary["fly"]):  # --fly: the flown track was rejected
-        stderr.write(f"error: {scenario.source}: {fly_cmd.fly_problem(summary['fly'])}\n")
+    if summary.get("fly") and _fly().fly_problem(summary["fly"]):  # --fly: the flown track was rejected
+        stderr.write(f"error: {scenario.source}: {_fly().fly_problem(summary['fly'])}\n")
         return ExitCode.FAILED
     return ExitCode.OK

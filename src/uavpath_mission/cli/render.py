@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ..planning.problem import PlanResult
-from ..safety.validator import ValidationReport
-from ..scenario.model import Scenario
+if TYPE_CHECKING:  # annotations only: rendering a summary needs no planner
+    from ..planning.problem import PlanResult
+    from ..safety.validator import ValidationReport
+    from ..scenario.model import Scenario
 
 
 def _num(x: float) -> float | None:

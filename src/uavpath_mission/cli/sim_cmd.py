@@ -19,8 +19,6 @@ from ..errors import InputError, LinkError
 from ..geo.frames import Home
 from ..link.connections import Connection
 from ..mission.items import Firmware
-from ..sim.faults import load_profile
-from ..sim.runner import MockRunner, embedded
 from .args import connection_arg, positive_int, signing_key_arg
 from .exit_codes import ExitCode
 
@@ -80,6 +78,9 @@ def _vehicle_factory(firmware: Firmware, home: Home, capacity: int = 700):
 
 
 def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
+    from ..sim.faults import load_profile  # the mock vehicle's modules only when one runs
+    from ..sim.runner import MockRunner
+
     profile = load_profile(args.profile)
     firmware = Firmware(args.firmware)
     lines: queue.SimpleQueue[str] = queue.SimpleQueue()
@@ -129,6 +130,8 @@ def is_sim(text: str) -> bool:
 
 def sim_connection(text: str) -> Connection:
     """The placeholder Connection of ``sim[:PROFILE]`` (kind "sim"); the profile is checked now."""
+    from ..sim.faults import load_profile
+
     profile = text.strip().partition(":")[2] or "clean"
     try:
         load_profile(profile)
@@ -147,6 +150,9 @@ def embedded_link(conn: Connection, *, firmware: Firmware, home: Home | None, st
     if conn.kind != SIM:
         yield conn
         return
+    from ..sim.faults import load_profile
+    from ..sim.runner import embedded
+
     profile = load_profile(conn.text.partition(":")[2] or "clean")
     home = home if home is not None and (home.lat_deg, home.lon_deg) != (0.0, 0.0) else DEFAULT_HOME
     runner, gcs = embedded(firmware, home, profile=profile, require_signing=signing, gcs_listens=gcs_listens,

@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from ..errors import InputError
-from ..planning.optimum import Reference, reference_path_3d, shortest_path_2d
-from ..planning.problem import PlanningProblem, make_problem
 from ..safety.validator import PathLimits
-from ..scenario.model import PlannerConfig, Scenario
+
+if TYPE_CHECKING:
+    from ..planning.optimum import Reference
+    from ..planning.problem import PlanningProblem
+    from ..scenario.model import PlannerConfig, Scenario
 
 
 def problem_of(scenario: Scenario, cfg: PlannerConfig) -> PlanningProblem:
+    from ..planning.problem import make_problem  # the cost kernels' module: only when a problem is built
+
     v = scenario.vehicle
     try:
         return make_problem(scenario.world, scenario.start, scenario.goal, margin_m=v.safety_margin_m,
@@ -26,6 +32,8 @@ def limits_of(scenario: Scenario) -> PathLimits:
 
 def reference_of(scenario: Scenario) -> Reference:
     """Exact in 2-D (tangent graph); a refined upper bound in 3-D."""
+    from ..planning.optimum import reference_path_3d, shortest_path_2d  # compare and sweep only, not plan
+
     v = scenario.vehicle
     if scenario.world.dimensions == 2:
         return shortest_path_2d(scenario.world, scenario.start, scenario.goal, v.safety_margin_m)
