@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import sys
 from collections.abc import Sequence
@@ -85,4 +86,10 @@ def main(argv: list[str] | None = None, stdout: TextIO | None = None, stderr: Te
 
 
 def entry_point() -> None:
-    sys.exit(main())
+    code = main()
+    # The interpreter's collections at exit would walk again every object that NumPy, Numba and
+    # pyproj made (about 0.1 s of a 1 s warm ``plan``): collect once (finalizers run as usual),
+    # then freeze the survivors so that those last collections skip them.
+    gc.collect()
+    gc.freeze()
+    sys.exit(code)
