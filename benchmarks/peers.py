@@ -15,7 +15,8 @@ on the segment, exactly as the 3-D reference's checker does (``planning/optimum/
 a point or segment is valid when it enters no grown solid and keeps the kernel's ground band.
 That is the feasibility our planners optimise for (``PlanStatus.EXACT``). The objective is path
 length; each run gets a wall budget B: ``solve(0.8 B)``, then OMPL's ``simplifySolution(0.2 B)``.
-Our planners get an evaluation budget sized to B from a per-planner timing fit (their schedules
+Our planners get an evaluation budget sized to B from a per-planner timing fit, refitted from the
+timed runs after every seed (their schedules
 count towards a budget, not towards open-ended time). For everyone the x-axis is the *measured*
 wall time of the call (setup included, validation excluded), and every final path, OMPL's
 included, is re-checked by ``safety.validator.validate_path``; the gap is of its length to the
@@ -40,6 +41,7 @@ import importlib.metadata as md
 import math
 import os
 import platform
+import subprocess
 import sys
 import time
 from dataclasses import dataclass, field, replace
@@ -151,6 +153,7 @@ class OurPeer:
         self.threads = threads
         self.name = f"{algorithm} ({threads}T)"
         self.fit: dict[str, tuple[float, float]] = {}  # scenario -> (fixed s, s per evaluation)
+        self.seen: dict[str, list[tuple[int, float]]] = {}  # scenario -> (evaluations, wall) of the runs
 
     def _plan(self, case: Case, seed: int, evaluations: int):
         numba.set_num_threads(self.threads)
@@ -181,6 +184,23 @@ class OurPeer:
         b = max((t1 - t0) / max(e1 - e0, 1.0), 1e-9)
         self.fit[case.name] = (max(t0 - b * e0, 0.0), b)
 
+    def refit(self, case: Case) -> None:
+        """Update the fit from the timed runs so far, so that one slow calibration does not skew the budgets.
+
+        The fixed part is the median wall of the runs at the smallest evaluation count, the slope the
+        median of (wall - fixed) / evaluations over the runs with at least 20 iterations' worth.
+        """
+        pop = case.scenario.planner.population
+        a, b = self.fit[case.name]
+        seen = self.seen.get(case.name, [])
+        small = [w for e, w in seen if e <= 4 * pop]
+        if small:
+            a = median(small)
+        large = [(w - a) / e for e, w in seen if e >= 20 * pop]
+        if large:
+            b = max(median(large), 1e-9)
+        self.fit[case.name] = (a, b)
+
     def evaluations_for(self, case: Case, budget: float) -> int:
         a, b = self.fit[case.name]
         pop = case.scenario.planner.population
@@ -188,6 +208,7 @@ class OurPeer:
 
     def run(self, case: Case, budget: float, seed: int) -> Run:
         result, wall = self._plan(case, seed, self.evaluations_for(case, budget))
+        self.seen.setdefault(case.name, []).append((result.evaluations, wall))
         gap, ok, length = case.gap(result.path)
         return Run(self.name, case.name, budget, seed, wall, gap, ok,
                    {"evaluations": result.evaluations, "length_m": length})
@@ -482,6 +503,19 @@ def dist_size_mb(name: str) -> str:
         return "not installed"
 
 
+def source_state() -> str:
+    """The commit the run imported and the files under src/ that differed from it (others edit too)."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                              text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "src"], cwd=ROOT, capture_output=True,
+                               text=True, check=True).stdout.split("\n")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown (no git)"
+    changed = [line[3:] for line in dirty if line.strip()]
+    return head + (f", with uncommitted changes in {', '.join(changed)}" if changed else ", clean")
+
+
 def loadavg() -> str:
     try:
         return " ".join(Path("/proc/loadavg").read_text().split()[:3])
@@ -537,6 +571,7 @@ def main() -> None:
              (f"- packages: numpy {md.version('numpy')}, numba {md.version('numba')}, "
              f"ompl {dist_size_mb('ompl')}, pyswarms {dist_size_mb('pyswarms')}, scipy {dist_size_mb('scipy')} "
              "(pulled in by pyswarms)"),
+             f"- source: {source_state()}",
              (f"- load average (1, 5, 15 min) at the start: {load_before}; at the end: LOAD_END; "
              "1-min load sampled during the run: LOAD_SAMPLES"),
              "- total time: TOTAL_TIME", *notes, ""]
@@ -564,6 +599,9 @@ def main() -> None:
                 for b in budgets:
                     for p in peers:  # interleaved: a change of load hits every peer alike
                         runs.append(p.run(case, b, seed))
+                for p in peers:
+                    if isinstance(p, OurPeer):
+                        p.refit(case)
                 log(f"A {case.name} seed {seed} done")
         table, verdict = part_a_tables(runs, peers, cases, budgets)
         lines += ["## A. Time to gap on the shipped 3-D scenarios", "",
@@ -571,7 +609,8 @@ def main() -> None:
                   "2 (our batch cost runs one path per thread); OMPL runs single-threaded. OMPL gets "
                   f"`solve({SOLVE_SHARE:g} B)` then `simplifySolution({1 - SOLVE_SHARE:g} B)`; ours an evaluation "
                   "budget from the fit below. Wall times are measured (setup included, validation excluded)."), "",
-                  "Our planners' timing fits (wall = fixed + per evaluation x evaluations):", ""]
+                  ("Our planners' timing fits (wall = fixed + per evaluation x evaluations), as refitted from the "
+                   "timed runs after each seed; these are the final ones:"), ""]
         for case in cases:
             lines.append(f"- {case.name}: " + ", ".join(
                 f"{p.name} {p.fit[case.name][0] * 1e3:.1f} ms + {p.fit[case.name][1] * 1e6:.2f} µs/eval"
@@ -611,6 +650,7 @@ def main() -> None:
               ("- Our reference in 3-D is an upper bound (lattice + tightening, kernel-checked), so gaps can go "
               "below 0; OMPL's paths have free vertices and can undercut it, ours have the scenario's K "
               "waypoints."), ""]
+    lines += CAVEATS
     total = time.perf_counter() - began
     text = "\n".join(lines).replace("LOAD_END", loadavg()).replace("TOTAL_TIME", f"{total:.0f} s")
     sampled = (f"min {min(samples):.2f}, median {median(samples):.2f}, max {max(samples):.2f} ({len(samples)} samples)"
@@ -626,6 +666,27 @@ def main() -> None:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(0)
+
+
+CAVEATS = [
+    "## Caveats", "",
+    ("- OMPL calls our collision check through Python callbacks (the µs / check above: the kernel call "
+     "plus the binding's overhead); Informed RRT* spends a large share of its time there. A C++ checker "
+     "would make OMPL faster still, so this set-up favours our planners, not OMPL."),
+    ("- OMPL runs on one thread; ours are shown at 1 and 2 Numba threads. Our batch cost spreads one "
+     "population (50 paths) over the threads; on this shared 2-core machine that seldom pays for the "
+     "parallel launch, so the 2-thread rows are not faster."),
+    ("- Our planners pay a fixed cost per call before their first iteration (the fit's fixed part: the "
+     "initial population, its seeding through the free-space decomposition, built anew in every run here, "
+     "and the final evaluation). It is the floor of our times at the smallest budgets."),
+    ("- Much of OMPL's speed is its path simplifier (shortcutting, vertex reduction, B-spline smoothing, "
+     "each move checked by our kernel): compare its raw and simplified gaps above."),
+    ("- OMPL's generator is seeded once per process (`RNG.setSeed(1)`) and its runs are time-bounded, so "
+     "for OMPL a seed is only a repetition index; ours are reproducible per seed and evaluation budget."),
+    ("- A time to gap is only as fine as the budget grid (the bracket gives the previous budget's time); "
+     "our planners' walls come out near their budgets from the timing fit, not exactly on them."),
+    "",
+]
 
 
 def goal_text(verdict, cases) -> list[str]:
