@@ -354,6 +354,30 @@ def test_driver_gives_up_at_the_overall_deadline():
     assert not any(isinstance(msg, m.Heartbeat) for _, msg in t.sent)
 
 
+def test_driver_reads_a_deadline_that_grows_with_the_transfer():
+    """A download learns its length from MISSION_COUNT: the budget is read again as it goes, so a
+    long list over a slow link is not cut off at the budget of an empty one."""
+    clock = FakeClock()
+    machine = Pinger()
+    out = run(machine, FakeTransport(clock), clock=clock, deadline_s=lambda mc: 1.0 + len(mc.polls), heartbeat=None)
+    assert not out.ok and clock.t == pytest.approx(103.5)  # polls at 0.5, 1.0, ... until 1 + polls passed
+
+
+def test_the_download_budget_counts_the_items_the_vehicle_announced():
+    from uavpath_mission.link.client import DownloadClient
+    from uavpath_mission.link.machine import Timing
+    from uavpath_mission.link.operations import transfer_budget_s
+
+    timing = Timing()
+    client = DownloadClient(own_system=255, own_component=190, target_system=1, target_component=1,
+                            mission_type=0, timing=timing)
+    before = transfer_budget_s(client, timing)
+    client.start(0.0)
+    client.receive(m.MissionCount(m.Address(1, 1, 255, 190), 1000, 0), 0.1)
+    per_item_s = (timing.retries + 1) * max(timing.timeout_s, timing.item_timeout_s)
+    assert transfer_budget_s(client, timing) == pytest.approx(before + 1000 * per_item_s)
+
+
 def test_driver_on_a_real_link(pair):
     vehicle, gcs = pair
     machine = Pinger()

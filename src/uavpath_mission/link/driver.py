@@ -21,20 +21,24 @@ class Transport(Protocol):
 
 
 def run(machine: Machine, transport: Transport, *, clock: Callable[[], float] = time.monotonic,
-        deadline_s: float, heartbeat: Heartbeat | None = None,
+        deadline_s: float | Callable[[Machine], float], heartbeat: Heartbeat | None = None,
         on_progress: Callable[[Machine], None] | None = None) -> Outcome:
     """Drive ``machine`` until it is done or ``deadline_s`` seconds (from now) have passed.
+
+    ``deadline_s`` may be a function of the machine, read again as the transfer goes: a download
+    learns from the vehicle's MISSION_COUNT how long it will take.
 
     Everything the machine returns is sent. ``poll`` is called once ``machine.deadline_s`` has
     passed; ``heartbeat`` (our ground-station HEARTBEAT) goes out at once and then every second;
     ``on_progress(machine)`` is called after every ``receive`` and ``poll``.
     """
     start = clock()
-    end = start + deadline_s
+    budget = deadline_s if callable(deadline_s) else (lambda _m: deadline_s)
     next_heartbeat = start
     _send_all(transport, machine.start(start))
     while not machine.done:
         now = clock()
+        end = start + budget(machine)
         if heartbeat is not None and now >= next_heartbeat:
             transport.send(heartbeat)
             next_heartbeat = now + HEARTBEAT_PERIOD_S

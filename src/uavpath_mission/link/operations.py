@@ -95,12 +95,18 @@ def find_vehicle(transport: Transport, options: LinkOptions, name: str = "the li
     return Vehicle(hb.addr.src_system, hb.addr.src_component, hb.autopilot, firmware)
 
 
+def transfer_budget_s(machine: Machine, timing: Timing) -> float:
+    """Long enough for every retry of every item of a slow link (the machines time out first): by
+    the items to send, or for a download by the count the vehicle announced, once it has."""
+    per_item_s = (timing.retries + 1) * max(timing.timeout_s, timing.item_timeout_s)
+    progress = getattr(machine, "progress", None)
+    n_items = progress[1] if progress is not None else len(getattr(machine, "items", ()))
+    return 30.0 + per_item_s * (4 + n_items)
+
+
 def _drive(machine: Machine, transport: Transport, options: LinkOptions, on_progress=None) -> Outcome:
-    t = options.timing
-    # Long enough for every retry of every item of a slow link; the machines time out first.
-    budget_s = 30.0 + (t.retries + 1) * max(t.timeout_s, t.item_timeout_s) * 4
-    budget_s += len(getattr(machine, "items", ())) * (t.retries + 1) * max(t.timeout_s, t.item_timeout_s)
-    return run(machine, transport, deadline_s=budget_s, heartbeat=_gcs_heartbeat(options), on_progress=on_progress)
+    return run(machine, transport, deadline_s=lambda m: transfer_budget_s(m, options.timing),
+               heartbeat=_gcs_heartbeat(options), on_progress=on_progress)
 
 
 def _kw(vehicle: Vehicle, options: LinkOptions, mission_type: int) -> dict:
