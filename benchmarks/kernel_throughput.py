@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from scaling import PARAMS, corridor_paths, load_line, machine_lines, sphere_world
+from scaling import PARAMS, corridor_paths, load_line, machine_lines, median_s, sphere_world
 
 from uavpath_mission.core._jit import kernel
 from uavpath_mission.core.cost import batch_cost
@@ -81,18 +81,8 @@ def core_flop_rate(repeats: int) -> float:
     x = np.random.default_rng(0).uniform(0.5, 1.0, 4096)
     out = np.empty_like(x)
     reps = 2000
-    s = _median(lambda: _horner(x, out, reps), repeats)
+    s = median_s(lambda: _horner(x, out, reps), repeats)
     return 2 * POLY_STEPS * x.size * reps / s
-
-
-def _median(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
 
 
 def _interleaved(fn, threads: tuple[int, ...], repeats: int) -> dict[int, float]:
@@ -114,7 +104,7 @@ def _interleaved(fn, threads: tuple[int, ...], repeats: int) -> dict[int, float]
 def _twin_s_per_path(paths, arrays, repeats: int) -> tuple[float, np.ndarray]:
     sub = paths[:TWIN_PATHS]
     costs = np.array([reference.path_cost(p, arrays, PARAMS) for p in sub])
-    s = _median(lambda: [reference.path_cost(p, arrays, PARAMS) for p in sub], max(3, repeats // 3))
+    s = median_s(lambda: [reference.path_cost(p, arrays, PARAMS) for p in sub], max(3, repeats // 3))
     return s / sub.shape[0], costs
 
 
