@@ -469,3 +469,17 @@ def test_a_reboot_mid_upload_fails_the_upload_and_keeps_what_the_storage_kept(fi
     held = sim.v.server.lists["mission"]
     assert same(held, p.mission[:3]) if firmware is AP else held == ()  # itemwise vs atomic
     assert "lost to a power cycle while waiting for item 3" in sim.v.server.events[-1]
+
+
+def test_an_upload_does_not_get_a_mission_current_per_item():
+    """MISSION_CURRENT comes at 1 Hz and when the current item or the mission state changes, not
+    each time an item-by-item upload stores one more item."""
+    path = np.vstack([LAND_PATH[:2], np.column_stack([np.linspace(10, 400, 60), np.arange(60) % 2 * 5.0, np.full(60, 20.0)]),
+                      [[400, 0, 0]]])
+    p = plan(AP, "land", path)
+    sim = Sim(vehicle(AP))
+    t0 = sim.now
+    out = sim.operate(UploadClient(p.mission))
+    assert out.ok and len(p.mission) > 60
+    currents = sim.said(MissionCurrent, since=t0)
+    assert len(currents) <= (sim.now - t0) + 3, (len(currents), sim.now - t0)

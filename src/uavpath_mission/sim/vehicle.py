@@ -227,10 +227,14 @@ class MockVehicle:
                                  _int16(-vu * 100), self._heading_cdeg)
 
     def _out(self, out: list[Message]) -> list[Message]:
-        """The server's MISSION_CURRENTs with the flight's state; one more when the state changed."""
+        """The server's MISSION_CURRENTs with the flight's state; one more when the state changed.
+
+        The count of stored items is not part of that state: an item-by-item upload changes it with
+        every item, and a MISSION_CURRENT each time would double what the ground station decodes
+        (the 1 Hz stream carries it, as on the autopilots)."""
         now = self._current_message()
         fixed = [replace(now, addr=msg.addr) if isinstance(msg, MissionCurrent) else msg for msg in out]
-        key = (now.seq, now.total, now.mission_state, now.mission_mode)
+        key = (now.seq, now.mission_state, now.mission_mode)
         if key != self._last_current and not any(isinstance(msg, MissionCurrent) for msg in out):
             fixed.append(now)
         self._last_current = key
