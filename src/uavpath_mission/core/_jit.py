@@ -29,6 +29,14 @@ def cache_dir_for(core: Path, numba_version: str) -> Path:
     return core / "__pycache__" / f"numba-{digest.hexdigest()[:16]}"
 
 
+# The threads of a ``parallel=True`` kernel sleep while they wait for work instead of spinning
+# (GNU OpenMP spins for a while by default). A spinning thread keeps its core busy, so on a machine
+# whose other cores are taken each parallel region waits for the descheduled thread: measured on a
+# 2-core machine with one core busy elsewhere, the BOA run of fig11 took 2.7 s instead of 0.46 s
+# (benchmarks/results/startup.md). Read by OpenMP when the first parallel kernel starts its threads,
+# i.e. after this line; a value set by the user wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 if not os.environ.get("NUMBA_CACHE_DIR"):
     # Read by Numba when each kernel is decorated, i.e. after this line. A folder that cannot be
     # written (a read-only install) makes Numba fall back to its own user-wide cache.
