@@ -359,8 +359,9 @@ def test_driver_reads_a_deadline_that_grows_with_the_transfer():
     long list over a slow link is not cut off at the budget of an empty one."""
     clock = FakeClock()
     machine = Pinger()
-    out = run(machine, FakeTransport(clock), clock=clock, deadline_s=lambda mc: 1.0 + len(mc.polls), heartbeat=None)
-    assert not out.ok and clock.t == pytest.approx(103.5)  # polls at 0.5, 1.0, ... until 1 + polls passed
+    out = run(machine, FakeTransport(clock), clock=clock, deadline_s=lambda mc: min(3.0, 1.0 + len(mc.polls)),
+              heartbeat=None)
+    assert not out.ok and clock.t == pytest.approx(103.0)  # a budget read once would have ended at 101.0
 
 
 def test_the_download_budget_counts_the_items_the_vehicle_announced():
