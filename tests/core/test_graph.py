@@ -1,54 +1,88 @@
-"""The route kernel against a plain Dijkstra over the same CSR graph."""
+"""The seed-route kernels: any-angle trees, string pulling and the cut to k clear points."""
 
-import heapq
+import math
 
 import numpy as np
-from hypothesis import given, settings
-from hypothesis import strategies as st
+import pytest
+from worlds import problem_for
 
-from uavpath_mission.core.graph import dijkstra_route
+from uavpath_mission.core.cost import segment_collision
+from uavpath_mission.core.graph import any_angle_tree, reduce_to, string_pull
+from uavpath_mission.world.decomposition import decompose
+from uavpath_mission.world.obstacles import Circle, Rectangle
+from uavpath_mission.world.world import World
+
+ALT = 10.0
 
 
-def naive_cost(indptr, indices, centres, w, stretch, a, b):
-    best = {a: 0.0}
-    heap = [(0.0, a)]
-    while heap:
-        d, u = heapq.heappop(heap)
-        if d > best.get(u, np.inf):
+def flat(*obstacles, side=40.0):
+    return World(2, (0.0, 0.0, ALT), (side, side, ALT), tuple(obstacles), altitude_m=ALT)
+
+
+def clear(a, b, arrays):
+    inside, hits, below = segment_collision(np.asarray(a, float), np.asarray(b, float), arrays, False)
+    return inside == 0.0 and hits == 0 and below == 0.0
+
+
+def tree(world, level=3):
+    p = problem_for(world, (1.0, 1.0, ALT), (39.0, 39.0, ALT), margin_m=0.5)
+    dec = decompose(world, p.arrays, shape="square", level=level)
+    source = int(dec.cell_of(np.array([[1.0, 1.0, ALT]]))[0])
+    pos = np.ascontiguousarray(dec.centres.copy())
+    pos[source] = (1.0, 1.0, ALT)
+    dist, parent = any_angle_tree(dec.indptr, dec.indices, pos, source, p.arrays)
+    return p, dec, pos, source, dist, parent
+
+
+def test_in_an_empty_world_every_node_is_reached_straight_from_the_source():
+    _, _, pos, source, dist, parent = tree(flat())
+    assert np.all(parent == source)
+    assert np.allclose(dist, np.linalg.norm(pos - pos[source], axis=1), rtol=0, atol=1e-12)
+
+
+def test_tree_legs_are_clear_and_distances_add_up_along_them():
+    world = flat(Circle((20.0, 20.0), 8.0), Rectangle((5.0, 25.0), (15.0, 30.0)))
+    p, dec, pos, source, dist, parent = tree(world)
+    reached = np.flatnonzero(parent >= 0)
+    assert reached.size > 0.8 * dec.n_cells - np.count_nonzero(dec.status == 2)
+    for v in reached:
+        u = parent[v]
+        if u == v:
             continue
-        for e in range(indptr[u], indptr[u + 1]):
-            v = int(indices[e])
-            c = d + np.linalg.norm(centres[v] - centres[u]) * stretch[e] * 0.5 * (w[u] + w[v])
-            if c < best.get(v, np.inf):
-                best[v] = c
-                heapq.heappush(heap, (c, v))
-    return best.get(b, np.inf)
+        assert clear(pos[u], pos[v], p.arrays)
+        assert dist[v] == pytest.approx(dist[u] + np.linalg.norm(pos[v] - pos[u]), abs=1e-9)
+        assert dist[v] >= np.linalg.norm(pos[v] - pos[source]) - 1e-9
+    # Behind the disc the tree bends: straight from the source would cross it.
+    far = int(dec.cell_of(np.array([[30.0, 30.0, ALT]]))[0])
+    assert parent[far] != source and dist[far] > np.linalg.norm(pos[far] - pos[source]) + 0.1
 
 
-def route_cost(route, indptr, indices, centres, w, stretch):
-    total = 0.0
-    for u, v in zip(route[:-1], route[1:]):
-        e = indptr[u] + int(np.flatnonzero(indices[indptr[u]:indptr[u + 1]] == v)[0])
-        total += np.linalg.norm(centres[v] - centres[u]) * stretch[e] * 0.5 * (w[u] + w[v])
-    return total
+def test_string_pull_keeps_only_the_vertices_an_obstacle_needs():
+    arrays = problem_for(flat(), (1.0, 1.0, ALT), (39.0, 39.0, ALT)).arrays
+    line = np.column_stack([np.linspace(1, 39, 12), np.linspace(1, 39, 12) ** 1.1 / 39 ** 0.1, np.full(12, ALT)])
+    assert string_pull(np.ascontiguousarray(line), arrays).shape == (2, 3)
+    world = flat(Circle((20.0, 20.0), 8.0))
+    p = problem_for(world, (1.0, 1.0, ALT), (39.0, 39.0, ALT), margin_m=0.5)
+    theta = np.linspace(math.pi * 1.25, math.pi * 0.25, 30)
+    arc = np.column_stack([20 + 12 * np.cos(theta), 20 - 12 * np.sin(theta), np.full(30, ALT)])
+    route = np.vstack([[1.0, 1.0, ALT], arc, [39.0, 39.0, ALT]])
+    pulled = string_pull(np.ascontiguousarray(route), p.arrays)
+    assert 3 <= len(pulled) < len(route)
+    assert all(clear(a, b, p.arrays) for a, b in zip(pulled[:-1], pulled[1:]))
+    assert not any(clear(pulled[i - 1], pulled[i + 1], p.arrays) for i in range(1, len(pulled) - 1))
 
 
-@settings(max_examples=100, deadline=None)
-@given(st.integers(2, 30), st.floats(0.05, 0.6), st.integers(0, 2**32 - 1))
-def test_route_is_a_cheapest_path_or_empty_when_unreachable(n, density, seed):
-    rng = np.random.default_rng(seed)
-    adj = rng.random((n, n)) < density
-    adj = np.triu(adj, 1)
-    adj = adj | adj.T
-    indptr = np.r_[0, np.cumsum(adj.sum(axis=1))].astype(np.int64)
-    indices = np.concatenate([np.flatnonzero(row) for row in adj]).astype(np.int64) if adj.any() else np.zeros(0, np.int64)
-    centres = rng.uniform(0, 10, (n, 3))
-    w = rng.uniform(1.0, 2.0, n)
-    stretch = rng.uniform(1.0, 2.0, indices.shape[0])
-    route = dijkstra_route(indptr, indices, centres, w, stretch, 0, n - 1)
-    best = naive_cost(indptr, indices, centres, w, stretch, 0, n - 1)
-    if np.isinf(best):
-        assert route.size == 0
-    else:
-        assert route[0] == 0 and route[-1] == n - 1
-        assert np.isclose(route_cost(route, indptr, indices, centres, w, stretch), best, rtol=1e-12)
+@pytest.mark.parametrize("k", [3, 5, 8])
+def test_reduce_to_gives_k_points_that_keep_a_taut_route_around_a_disc_clear(k):
+    world = flat(Circle((20.0, 20.0), 8.0))
+    p = problem_for(world, (1.0, 1.0, ALT), (39.0, 39.0, ALT), margin_m=0.5)
+    r = 8.6  # 40 points this far out: the chords between them stay 0.1 m off the 8.5 m disc
+    theta = np.linspace(math.pi * 0.75 + 0.3, math.pi * 0.25 - 0.3, 40)
+    route = np.vstack([[1.0, 1.0, ALT], np.column_stack([20 + r * np.cos(theta), 20 + r * np.sin(theta),
+                                                        np.full(40, ALT)]), [39.0, 39.0, ALT]])
+    assert all(clear(a, b, p.arrays) for a, b in zip(route[:-1], route[1:]))
+    route = string_pull(np.ascontiguousarray(route), p.arrays)
+    pts = reduce_to(route, k, p.lo, p.hi, p.arrays)
+    assert pts.shape == (k, 3)
+    full = np.vstack([route[0], pts, route[-1]])
+    assert all(clear(a, b, p.arrays) for a, b in zip(full[:-1], full[1:]))

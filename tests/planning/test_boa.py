@@ -28,9 +28,12 @@ def test_best_cost_never_rises_and_result_stays_in_bounds():
     assert np.all(np.diff(r.history) <= 0.0)
     assert r.history[-1] == pytest.approx(r.breakdown.cost)
     assert np.all(r.path >= 0.0) and np.all(r.path <= 30.0)
-    # 20 butterflies, 60 iterations, plus 8 throws (and at most one deletion test) per throw.
-    throws = r.params["throws"]
-    assert 20 * 61 + 8 * throws <= r.evaluations <= 20 * 61 + 9 * throws
+    # 20 butterflies, 60 iterations, plus 8 throws (and at most one deletion test) per throw,
+    # plus the final refinement's share (15 % of 20 x 61).
+    throws, polished = r.params["throws"], r.params["polish_evaluations"]
+    assert 0 < polished <= int(0.15 * 20 * 61)
+    assert 20 * 61 + 8 * throws + polished <= r.evaluations <= 20 * 61 + 9 * throws + polished
+    assert r.breakdown.cost <= r.params["cost_before_polish"]
 
 
 def test_evaluation_budget_stops_the_run():

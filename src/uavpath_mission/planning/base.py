@@ -53,9 +53,9 @@ class Encoding:
             p, k = self.problem, self.n_points
             n_route = n_seed // 2
             seeds = [cell_point_seeds(free, p.departure, p.arrival, n_seed - n_route, k, rng)]
-            routes = graph_route_seeds(free, p.departure, p.arrival, n_route, k, rng) if n_route else None
-            if routes is not None:
-                seeds.append(routes)
+            trees = p.route_trees if n_route else None
+            if trees is not None:
+                seeds.append(graph_route_seeds(trees, p.arrays, p.lo, p.hi, n_route, k, rng))
             pts = np.concatenate(seeds)
             us[n_pop - len(pts):] = self.encode(pts)
         return us

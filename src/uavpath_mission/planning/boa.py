@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import ClassVar
 
 import numpy as np
@@ -12,6 +12,7 @@ from ..core.boa import BoaSettings, boa_iterate, weighted
 from ..core.cost import batch_terms
 from ..core.encoding import decode_masked_into
 from .base import Encoding, finish, run_chunked
+from .polish import polish
 from .problem import PlannerSpecs, PlanningProblem, PlanResult, Progress, Termination
 
 
@@ -28,6 +29,7 @@ class BoaParams:
     throw0: float = 0.85  # first throw length, in normalised units (1 = half the bounds)
     s0: float = 0.35  # step-dependent penalty: weights start at s0 * (w1, w2)
     free_share: float = 0.2  # share of the first population seeded through free cells
+    polish_share: float = 0.15  # share of the evaluations for the final refinement (planning.polish)
 
 
 def schedule_length(it0: int, evaluations: float, stop: Termination, population: int) -> int:
@@ -58,6 +60,13 @@ class BoaPlanner:
     def solve(self, problem: PlanningProblem, stop: Termination, rng: np.random.Generator,
               progress: Progress | None = None) -> PlanResult:
         prm = self.params
+        # The agent's last task is "improving the final path": a share of the budget is kept for
+        # refining the elite (planning.polish), which moves all its points at once.
+        if stop.max_evaluations is not None:
+            polish_evals = int(prm.polish_share * stop.max_evaluations)
+            stop = replace(stop, max_evaluations=stop.max_evaluations - polish_evals)
+        else:
+            polish_evals = int(prm.polish_share * prm.population * (stop.max_iters + 1))
         enc = Encoding(problem, prm.n_points)
         us = enc.initial_population(prm.population, rng, prm.free_share)
         active = np.ones((prm.population, prm.n_points), dtype=np.uint8)
@@ -88,5 +97,9 @@ class BoaPlanner:
         full = np.empty((problem.head.shape[0] + prm.n_points + problem.tail.shape[0], 3))
         decode_masked_into(elite_u, elite_active, *enc.kernel_args()[:6], full)
         keep = np.r_[np.ones(problem.head.shape[0], bool), elite_active.astype(bool), np.ones(problem.tail.shape[0], bool)]
-        info = asdict(prm) | {"throws": int(counts[1]), "points_used": int(elite_active.sum())}
-        return finish(problem, full[keep], history, iters, int(counts[0]), self.name, info)
+        path, spent = polish(problem, full[keep], polish_evals, rng)
+        if iters > 0:  # the refinement counts as part of the last iteration
+            history[iters - 1] = min(history[iters - 1], problem.evaluate(path).cost)
+        info = asdict(prm) | {"throws": int(counts[1]), "points_used": int(elite_active.sum()),
+                              "polish_evaluations": spent, "cost_before_polish": state["elite"]}
+        return finish(problem, path, history, iters, int(counts[0]) + spent, self.name, info)

@@ -17,9 +17,13 @@ from ..errors import InputError
 from ..world.broadphase import broad_phase_pays, with_broad_phase
 from ..world.decomposition import FREE, Decomposition, decompose
 from ..world.world import KERNEL_TERRAIN_PAD_M, World
+from .seeding import RouteTrees, route_trees
 
 # Decomposition level whose free cells seed part of each initial population.
 FREE_SPACE_LEVEL = 2
+# The seed routes use the finest level with at most this many cells (about 8 ms of tree
+# building at 4096 cells): fine enough for passages a few cells wide.
+ROUTE_MAX_CELLS = 5000
 
 
 class PlanStatus(enum.Enum):
@@ -105,6 +109,20 @@ class PlanningProblem:
         """The level-2 square decomposition (built once, on first use); None without free cells."""
         dec = decompose(self.world, self.arrays, shape="square", level=FREE_SPACE_LEVEL)
         return dec if np.any(dec.status == FREE) else None
+
+    @cached_property
+    def route_trees(self) -> RouteTrees | None:
+        """Any-angle trees from both ends over the finest affordable square decomposition."""
+        w = self.hi - self.lo
+        side = min(w[0], w[1]) / 8.0
+        level = 1
+        for candidate in (2, 3, 4):
+            a = side / 2 ** (candidate - 1)
+            cells = math.ceil(w[0] / a) * math.ceil(w[1] / a) * (math.ceil(w[2] / a) if self.free_dims == 3 else 1)
+            if cells <= ROUTE_MAX_CELLS:
+                level = candidate
+        dec = decompose(self.world, self.arrays, shape="square", level=level)
+        return route_trees(dec, self.departure, self.arrival, self.arrays)
 
     @property
     def departure(self) -> np.ndarray:

@@ -1,0 +1,29 @@
+"""The final refinement every population planner may end with (``core.polish``).
+
+A planner hands over its best path and an evaluation budget; a clean path comes back no longer,
+usually shorter, and still clean by the cost kernel's exact tests. A path that collides or is
+out of range is returned as it is: there is no feasible ridge to slide along.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.polish import polish_path
+from .problem import PlanningProblem
+
+SIGMA0 = 0.05  # first step, in mean leg lengths: the path is already near a local optimum
+
+
+def polish(problem: PlanningProblem, path: np.ndarray, max_evaluations: int,
+           rng: np.random.Generator) -> tuple[np.ndarray, int]:
+    """(refined copy of ``path``, evaluations spent); the fixed head and tail never move."""
+    out = np.ascontiguousarray(path, dtype=np.float64).copy()
+    first = problem.head.shape[0]
+    last = out.shape[0] - problem.tail.shape[0]
+    if max_evaluations < 2 or last <= first:
+        return out, 0
+    unit_m = float(np.linalg.norm(np.diff(out, axis=0), axis=1).sum()) / (out.shape[0] - 1)
+    evals, _ = polish_path(out, first, last, problem.free_dims, max(unit_m, 1e-9), SIGMA0, problem.lo,
+                           problem.hi, problem.arrays, problem.params.op_range_m, int(max_evaluations), rng)
+    return out, int(evals)
