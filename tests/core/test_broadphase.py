@@ -24,7 +24,7 @@ from uavpath_mission.world.broadphase import (
 )
 from uavpath_mission.world.obstacles import Box, Circle, Cylinder, Sphere
 from uavpath_mission.world.terrain import Peak, Terrain
-from uavpath_mission.world.world import World
+from uavpath_mission.world.world import KERNEL_EXTRA_MARGIN_M, World
 
 
 def k_terms(path, arrays, op_range_m):
@@ -152,7 +152,7 @@ def test_segment_off_the_grid_falls_back_to_every_solid():
     assert visited_cells(arrays, (0.0, 0.0, 40.0), (0.0, 0.0, 500.0)) is None
     path = np.array([[0.0, 0.0, 500.0], [0.0, 0.0, 40.0]])
     terms = k_terms(path, arrays, 1e3)
-    assert terms[1] == pytest.approx(5.0)
+    assert terms[1] == pytest.approx(5.0 + KERNEL_EXTRA_MARGIN_M)
     np.testing.assert_array_equal(terms, k_terms(path, no_grid(arrays), 1e3))
 
 
@@ -186,11 +186,11 @@ def test_cells_are_two_solid_sizes_unless_that_leaves_them_nearly_empty():
     # 1000 spheres of 2 m diameter in 120 x 120 x 80 m: a cell holding 2 spheres' share of the
     # volume is (2 * 1.152e6 / 1000) ** (1/3) = 13.2 m, more than 2 x 2 m.
     assert cell_side_m(spheres_world(1000, 1.0), 3) == pytest.approx((2 * 120 * 120 * 80 / 1000) ** (1 / 3), rel=1e-4)
-    # Big spheres: the size wins (2 x 2 x 6 m, plus the kernel's 1 um).
-    assert cell_side_m(spheres_world(1000, 6.0), 3) == pytest.approx(24.0, rel=1e-4)
+    # Big spheres: the size wins (2 x the diameter of the kernel's grown 6 m spheres).
+    assert cell_side_m(spheres_world(1000, 6.0), 3) == pytest.approx(4 * (6.0 + KERNEL_EXTRA_MARGIN_M), rel=1e-6)
     # Mixed sizes: the median, so one huge box does not coarsen the grid.
     arrays = World(3, LO, HI, obstacles=(Sphere((0, 0, 40), 3.0),) * 5 + (Box((-50, -50, 0), (50, 50, 70)),)).compile(0.0)
-    assert cell_side_m(arrays._replace(spheres=np.repeat(arrays.spheres, 600, axis=0)), 3) == pytest.approx(12.0, rel=1e-4)
+    assert cell_side_m(arrays._replace(spheres=np.repeat(arrays.spheres, 600, axis=0)), 3) == pytest.approx(4 * (3.0 + KERNEL_EXTRA_MARGIN_M), rel=1e-6)
 
 
 def test_cells_over_hills_stay_fine_enough_for_the_ground_flags():

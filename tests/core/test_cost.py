@@ -29,7 +29,7 @@ from uavpath_mission.core.cost import (
 from uavpath_mission.core.encoding import decode_batch, decode_into, line_points
 from uavpath_mission.world.obstacles import Box, Cylinder, Sphere
 from uavpath_mission.world.terrain import Peak, Terrain
-from uavpath_mission.world.world import KERNEL_TERRAIN_PAD_M, World
+from uavpath_mission.world.world import KERNEL_EXTRA_MARGIN_M, KERNEL_TERRAIN_PAD_M, World
 
 RTOL = 1e-9
 ATOL = 1e-9
@@ -191,8 +191,8 @@ def test_solid_terms_count_each_entered_solid_once_per_leg():
     path = np.array([[0.0, 0.0, 20.0], [50.0, 0.0, 20.0], [0.0, 0.0, 20.0]])
     t = k_terms(path, world, 1e3)
     assert t[TERM_SOLID_COUNT] == 4.0
-    # per leg: 10 m of box, 10 m of sphere, each grown by the kernel's 1e-6 m
-    assert t[TERM_SOLID_LENGTH] == pytest.approx(2 * (10.0 + 10.0) + 8e-6, abs=1e-9)
+    # per leg: 10 m of box, 10 m of sphere, each chord longer by twice the kernel's extra margin
+    assert t[TERM_SOLID_LENGTH] == pytest.approx(2 * (10.0 + 10.0) + 8 * KERNEL_EXTRA_MARGIN_M, abs=1e-9)
     assert t[TERM_TERRAIN_LENGTH] == 0.0
 
 
@@ -256,7 +256,7 @@ def test_take_off_exemption_does_not_extend_to_solids():
     t = k_terms(path, world, 1e3)
     assert t[TERM_TERRAIN_LENGTH] == 0.0
     assert t[TERM_SOLID_COUNT] == 1.0
-    assert t[TERM_SOLID_LENGTH] == pytest.approx(10.0 + 1e-6, abs=1e-9)
+    assert t[TERM_SOLID_LENGTH] == pytest.approx(10.0 + KERNEL_EXTRA_MARGIN_M, abs=1e-9)
 
 
 @SETTINGS

@@ -1,8 +1,10 @@
 """The final refinement every population planner may end with (``core.polish``).
 
 A planner hands over its best path and an evaluation budget; a clean path comes back no longer,
-usually shorter, and still clean by the cost kernel's exact tests. A path that collides or is
-out of range is returned as it is: there is no feasible ridge to slide along.
+usually shorter, and still clean by the cost kernel's exact tests. A refined path ends on the
+kernel's boundary, which lies ``KERNEL_EXTRA_MARGIN_M`` outside the safety margin, so its mission
+items survive rounding. A path that collides or is out of range is returned as it is: there is
+no feasible ridge to slide along.
 """
 
 from __future__ import annotations

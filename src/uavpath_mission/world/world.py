@@ -12,8 +12,11 @@ from .obstacles import Box, Cylinder, Obstacle, Sphere, solid_form
 from .terrain import Terrain
 
 # The kernels grow every solid by this much more than the validator does, so a path the cost
-# kernel calls clean (tangent at worst) clears the validator's exact test by a hair, not by luck.
-KERNEL_EXTRA_MARGIN_M = 1.0e-6
+# kernel calls clean (tangent at worst) clears the validator's exact test with room to spare:
+# a mission's coordinates are whole 1e-7 degrees (up to 1.1 cm), and the final refinement
+# (core.polish) ends paths exactly on the kernel's boundary, so with a hair's slack the mission
+# items, or the track flown through them, would be rounded into the margin.
+KERNEL_EXTRA_MARGIN_M = 0.02
 
 # The cost kernel keeps this much extra height above ground and samples the terrain finely
 # enough that its sampled test can miss at most this much: kernel-clean implies truly clean.
