@@ -21,9 +21,12 @@ from .seeding import RouteTrees, route_trees
 
 # Decomposition level whose free cells seed part of each initial population.
 FREE_SPACE_LEVEL = 2
-# The seed routes use the finest level with at most this many cells (about 8 ms of tree
-# building at 4096 cells): fine enough for passages a few cells wide.
+# The seed routes use the finest level with at most this many cells: fine enough for passages
+# a few cells wide in 2-D (level 4 on the shipped scenarios, 17-28 ms of tree building). In 3-D
+# a level has 8x the cells of the one above and a leg over terrain costs a sampled ground test:
+# fig12's level 2 (3840 cells) took 188 ms, level 1 about 30 ms.
 ROUTE_MAX_CELLS = 5000
+ROUTE_MAX_CELLS_3D = 1000
 
 
 class PlanStatus(enum.Enum):
@@ -115,11 +118,12 @@ class PlanningProblem:
         """Any-angle trees from both ends over the finest affordable square decomposition."""
         w = self.hi - self.lo
         side = min(w[0], w[1]) / 8.0
+        cap = ROUTE_MAX_CELLS_3D if self.free_dims == 3 else ROUTE_MAX_CELLS
         level = 1
         for candidate in (2, 3, 4):
             a = side / 2 ** (candidate - 1)
             cells = math.ceil(w[0] / a) * math.ceil(w[1] / a) * (math.ceil(w[2] / a) if self.free_dims == 3 else 1)
-            if cells <= ROUTE_MAX_CELLS:
+            if cells <= cap:
                 level = candidate
         dec = decompose(self.world, self.arrays, shape="square", level=level)
         return route_trees(dec, self.departure, self.arrival, self.arrays)
