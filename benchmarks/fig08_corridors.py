@@ -5,24 +5,24 @@
 1. The exact shortest path (tangent graph) and the exact shortest path once the 2.6 m passage
    between the circles at (6, 20) and (14, 27) is closed by an extra disc: the best any path in
    the other corridors can do.
-2. Which corridor the decomposition's seed routes (``planning.seeding.graph_route_seeds``) take,
-   at levels 2 to 4, over ``--routes`` random routes, by where they cross y = 23.5 m.
+2. Which corridor the decomposition's seed routes (``planning.seeding.graph_route_seeds``: any-angle
+   trees through random via cells) take, at levels 2 to 4, over ``--routes`` random routes, by
+   where they cross y = 23.5 m.
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-import uavpath_mission.planning.problem as problem_module
 from uavpath_mission.cli.study import problem_of
 from uavpath_mission.planning.optimum.tangent2d import shortest_path_2d
-from uavpath_mission.planning.seeding import graph_route_seeds
+from uavpath_mission.planning.seeding import graph_route_seeds, route_trees
 from uavpath_mission.scenario.load import parse_scenario
+from uavpath_mission.world.decomposition import decompose
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "missions" / "fig08_circles_2d.toml"
@@ -55,11 +55,12 @@ def main() -> None:
     print(f"exact optimum {best.length_m:.3f} m, through the {corridor(np.asarray(best.path))}")
     print(f"exact optimum with the passage closed {other.length_m:.3f} m "
           f"(+{100 * (other.length_m / best.length_m - 1):.2f} %), {corridor(np.asarray(other.path))}")
+    problem = problem_of(sc, sc.planner)
     for level in (2, 3, 4):
-        problem_module.FREE_SPACE_LEVEL = level
-        problem = problem_of(sc, replace(sc.planner, max_waypoints=6))
-        routes = graph_route_seeds(problem.free_space, problem.departure, problem.arrival, args.routes, 12,
-                                   np.random.default_rng(0))
+        dec = decompose(problem.world, problem.arrays, shape="square", level=level)
+        trees = route_trees(dec, problem.departure, problem.arrival, problem.arrays)
+        routes = graph_route_seeds(trees, problem.arrays, problem.lo, problem.hi, args.routes,
+                                   sc.planner.max_waypoints, np.random.default_rng(0))
         counts = collections.Counter(
             corridor(np.vstack([problem.departure, r, problem.arrival])) for r in routes)
         print(f"level {level} seed routes: " + ", ".join(f"{k} {v}/{args.routes}" for k, v in sorted(counts.items())))
