@@ -8,6 +8,8 @@
 2. Which corridor the decomposition's seed routes (``planning.seeding.graph_route_seeds``: any-angle
    trees through random via cells) take, at levels 2 to 4, over ``--routes`` random routes, by
    where they cross y = 23.5 m.
+3. The best five-point path through the passage we can find: the level-4 seed routes that take
+   it, each refined for 100 000 candidates (``planning.polish``), against the exact optimum.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import numpy as np
 
 from uavpath_mission.cli.study import problem_of
 from uavpath_mission.planning.optimum.tangent2d import shortest_path_2d
+from uavpath_mission.planning.polish import polish
 from uavpath_mission.planning.seeding import graph_route_seeds, route_trees
 from uavpath_mission.scenario.load import parse_scenario
 from uavpath_mission.world.decomposition import decompose
@@ -64,6 +67,13 @@ def main() -> None:
         counts = collections.Counter(
             corridor(np.vstack([problem.departure, r, problem.arrival])) for r in routes)
         print(f"level {level} seed routes: " + ", ".join(f"{k} {v}/{args.routes}" for k, v in sorted(counts.items())))
+    through = [r for r in routes if corridor(np.vstack([problem.departure, r, problem.arrival])) == "passage"]
+    refined = [polish(problem, problem.full_path(r), 100_000, np.random.default_rng(i))[0]
+               for i, r in enumerate(through[:10])]
+    lengths = [problem.evaluate(p).length_m for p in refined if problem.evaluate(p).feasible]
+    if lengths:
+        print(f"best {sc.planner.max_waypoints}-point path through the passage after 100 000 refinement candidates: "
+              f"{min(lengths):.3f} m (+{100 * (min(lengths) / best.length_m - 1):.2f} %), from {len(lengths)} seed routes")
 
 
 if __name__ == "__main__":
