@@ -108,13 +108,22 @@ class MavsdkVehicle:
         with self._lock:
             return list(self.received)
 
-    def holds(self, name: str, since: int = 0) -> tuple[MissionItem, ...] | None:
-        """The last list of type ``name`` the server accepted (after the first ``since`` callbacks)."""
-        last = None
-        for result, items in self.snapshot()[since:]:
-            if result == "SUCCESS" and items and LIST_OF_TYPE[items[0].mission_type] == name:
-                last = items
-        return last
+    def holds(self, name: str, since: int = 0, wait_s: float = 10.0) -> tuple[MissionItem, ...] | None:
+        """The last list of type ``name`` the server accepted (after the first ``since`` callbacks).
+
+        MAVSDK calls the incoming-mission callback from its own thread after it has acknowledged
+        the list, so on a busy machine the callback can come after our upload has returned:
+        wait up to ``wait_s`` for one.
+        """
+        deadline = time.monotonic() + wait_s
+        while True:
+            last = None
+            for result, items in self.snapshot()[since:]:
+                if result == "SUCCESS" and items and LIST_OF_TYPE[items[0].mission_type] == name:
+                    last = items
+            if last is not None or time.monotonic() >= deadline:
+                return last
+            time.sleep(0.02)
 
     def close(self) -> None:
         if self.server is not None:
