@@ -19,8 +19,6 @@ from ..world.decomposition import FREE, Decomposition, decompose
 from ..world.world import KERNEL_TERRAIN_PAD_M, World
 from .seeding import RouteTrees, route_trees
 
-# Decomposition level whose free cells seed part of each initial population.
-FREE_SPACE_LEVEL = 2
 # The seed routes use the finest level with at most this many cells: fine enough for passages
 # a few cells wide in 2-D (level 4 on the shipped scenarios, 17-28 ms of tree building). In 3-D
 # a level has 8x the cells of the one above and a leg over terrain costs a sampled ground test:
@@ -108,14 +106,9 @@ class PlanningProblem:
     hi: np.ndarray = field(repr=False)
 
     @cached_property
-    def free_space(self) -> Decomposition | None:
-        """The level-2 square decomposition (built once, on first use); None without free cells."""
-        dec = decompose(self.world, self.arrays, shape="square", level=FREE_SPACE_LEVEL)
-        return dec if np.any(dec.status == FREE) else None
-
-    @cached_property
-    def route_trees(self) -> RouteTrees | None:
-        """Any-angle trees from both ends over the finest affordable square decomposition."""
+    def seed_space(self) -> Decomposition:
+        """The square decomposition the seeds come from (built once, on first use): the finest
+        level with at most ROUTE_MAX_CELLS cells (ROUTE_MAX_CELLS_3D in 3-D)."""
         w = self.hi - self.lo
         side = min(w[0], w[1]) / 8.0
         cap = ROUTE_MAX_CELLS_3D if self.free_dims == 3 else ROUTE_MAX_CELLS
@@ -125,8 +118,18 @@ class PlanningProblem:
             cells = math.ceil(w[0] / a) * math.ceil(w[1] / a) * (math.ceil(w[2] / a) if self.free_dims == 3 else 1)
             if cells <= cap:
                 level = candidate
-        dec = decompose(self.world, self.arrays, shape="square", level=level)
-        return route_trees(dec, self.departure, self.arrival, self.arrays)
+        return decompose(self.world, self.arrays, shape="square", level=level)
+
+    @property
+    def free_space(self) -> Decomposition | None:
+        """``seed_space``, or None when it has no FREE cell to draw seed points from."""
+        dec = self.seed_space
+        return dec if np.any(dec.status == FREE) else None
+
+    @cached_property
+    def route_trees(self) -> RouteTrees | None:
+        """Any-angle trees from both ends over ``seed_space``; None when no route connects them."""
+        return route_trees(self.seed_space, self.departure, self.arrival, self.arrays)
 
     @property
     def departure(self) -> np.ndarray:
