@@ -253,3 +253,39 @@ def test_grazing_chords_are_never_culled(level):
         hits += terms[2] > 0
         np.testing.assert_array_equal(terms, k_terms(path, no_grid(arrays), 1e3))
     assert hits > 300
+
+
+def _crowded_world(rng, n_spheres):
+    """Many small spheres plus a few cylinders and boxes, so most cells list several solids."""
+    solids = [Sphere(tuple(rng.uniform(LO, HI)), rng.uniform(1.0, 6.0)) for _ in range(n_spheres)]
+    solids += [Cylinder(tuple(rng.uniform(-50, 50, 2)), rng.uniform(1, 8), 5.0, rng.uniform(20, 70)) for _ in range(5)]
+    solids += [Box(tuple(c), tuple(c + rng.uniform(2, 15, 3))) for c in rng.uniform(-50, 40, (5, 3)) + [0, 0, 30]]
+    return World(3, LO, HI, obstacles=tuple(solids)).compile(0.5)
+
+
+@pytest.mark.parametrize("n_spheres", [40, 300])
+def test_crowded_worlds_cost_the_same_with_and_without_grid(n_spheres):
+    # Solids listed in many visited cells are tested once per cell; each must still count once.
+    rng = np.random.default_rng(n_spheres)
+    arrays = with_broad_phase(_crowded_world(rng, n_spheres), 3)
+    for _ in range(300):
+        path = np.ascontiguousarray(rng.uniform(LO, HI, (rng.integers(2, 8), 3)))
+        np.testing.assert_array_equal(k_terms(path, arrays, 1e3), k_terms(path, no_grid(arrays), 1e3))
+
+
+def test_sphere_rows_follow_the_cell_lists():
+    arrays = with_broad_phase(_crowded_world(np.random.default_rng(3), 60), 3)
+    rows, ids = arrays.grid_spheres, arrays.grid_solids
+    is_sphere = ids < arrays.spheres.shape[0]
+    assert rows.shape == (ids.shape[0], 4) and is_sphere.any() and not is_sphere.all()
+    np.testing.assert_array_equal(rows[is_sphere], arrays.spheres[ids[is_sphere]])
+
+
+def test_grid_without_matching_sphere_rows_is_ignored():
+    # A grid assembled by hand without its rows must not be read past its end: every solid is tested.
+    arrays = with_broad_phase(_crowded_world(np.random.default_rng(4), 60), 3)
+    stale = arrays._replace(grid_spheres=np.zeros((0, 4)))
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        path = np.ascontiguousarray(rng.uniform(LO, HI, (4, 3)))
+        np.testing.assert_array_equal(k_terms(path, stale, 1e3), k_terms(path, no_grid(arrays), 1e3))

@@ -36,6 +36,9 @@ class WorldArrays(NamedTuple):
     grid_start: np.ndarray = np.zeros(1, dtype=np.int64)  # (C + 1,) CSR offsets into grid_solids
     grid_solids: np.ndarray = np.zeros(0, dtype=np.int64)  # solid ids: spheres, cylinders, boxes
     grid_ground: np.ndarray = np.zeros(0, dtype=np.int8)  # (C,) 1 where the ground test is needed
+    # (M, 4) cx, cy, cz, radius of the sphere at grid_solids[m] (zeros for other kinds): a cell's
+    # spheres sit side by side in memory, so the cost kernel streams them instead of gathering by id.
+    grid_spheres: np.ndarray = np.zeros((0, 4))
 
 
 class CostParams(NamedTuple):

@@ -18,6 +18,7 @@ from .geometry import (
     cylinder_interval,
     segment_ground_length,
     sphere_interval,
+    sphere_interval_along,
 )
 
 
@@ -65,17 +66,22 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
     A leg tests every solid, kind by kind (the order of the ids), unless the world has a
     broad-phase grid and both ends lie on it. Then it walks its cells
     (``broadphase.axis_walk``/``walk_step``) and runs the exact test on every solid listed in
-    a visited cell, once per leg (``seen``); the ids it enters are kept ascending (``hits``, one
-    entry per solid) and their chords summed in id order afterwards, and the ground is tested
-    only when a visited cell is flagged: the sums of testing everything, to the last bit.
+    a visited cell; the ids it enters are kept ascending and unique (``hits``) and their chords
+    summed in id order afterwards, and the ground is tested only when a visited cell is
+    flagged: the sums of testing everything, to the last bit.
+
+    A solid listed in several visited cells is tested again in each: a sphere's test from its
+    cell's contiguous row (``grid_spheres``) is cheaper than a per-leg "already tested" mark,
+    whose scattered read and store, and unpredictable branch, cost more than the repeats.
     """
     s = world.spheres
     c = world.cylinders
     b = world.boxes
     ns = s.shape[0]
-    nc = c.shape[0]
     n = world.grid_n
-    gridded = n[0] > 0
+    rows = world.grid_spheres
+    # A grid whose sphere rows do not match its lists (built by hand) is ignored, not misread.
+    gridded = n[0] > 0 and rows.shape[0] == world.grid_solids.shape[0]
     grid_lo = world.grid_lo
     cell_m = world.grid_cell_m
     start = world.grid_start
@@ -86,9 +92,6 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
     p0 = np.empty(3)
     p1 = np.empty(3)
     hits = hit_buffer(world)
-    # seen[s] == leg number: solid s was already tested on this leg (it is listed in several cells).
-    seen = np.full(hits.shape[0], -1, dtype=np.int64)
-    leg_no = 0
     band_lo = world.agl_lo_m + world.terrain_pad_m
     band_hi = world.agl_hi_m - world.terrain_pad_m
     for p in range(first, last):
@@ -111,6 +114,9 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
             flagged = True
             walked = False
             if gridded:
+                x0 = p0[0]
+                y0 = p0[1]
+                z0 = p0[2]
                 # DDA state per axis: cell, last cell, t of the next crossing, t between crossings.
                 # Only scalars cross kernel boundaries here (arrays would be reference-counted).
                 i, i1, ti, di = axis_walk(p0[0], p1[0], grid_lo[0], cell_m[0], n[0])
@@ -125,18 +131,11 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
                         flagged = flagged or flags[cell] != 0
                         for m in range(start[cell], start[cell + 1]):
                             sid = solids[m]
-                            if seen[sid] == leg_no:
-                                continue
-                            seen[sid] = leg_no
                             if sid < ns:
-                                t_in, t_out = sphere_interval(p0, p1, s[sid, 0], s[sid, 1], s[sid, 2], s[sid, 3])
-                            elif sid < ns + nc:
-                                r = sid - ns
-                                t_in, t_out = cylinder_interval(p0, p1, c[r, 0], c[r, 1], c[r, 2], c[r, 3], c[r, 4])
+                                t_in, t_out = sphere_interval_along(x0, y0, z0, dx, dy, dz, rows[m, 0], rows[m, 1],
+                                                                    rows[m, 2], rows[m, 3])
                             else:
-                                r = sid - ns - nc
-                                t_in, t_out = box_interval(p0, p1, b[r, 0], b[r, 1], b[r, 2], b[r, 3], b[r, 4],
-                                                           b[r, 5])
+                                t_in, t_out = solid_interval(p0, p1, s, c, b, sid)
                             if t_out > t_in:
                                 count = insert_sorted(hits, count, sid)
                         if q < steps:
@@ -160,7 +159,6 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
                     if t_out > t_in:
                         inside += (t_out - t_in) * seg_len
                         count += 1
-            leg_no += 1
             solid_len += inside
             solid_count += count
             if (world.terrain_on > 0.0 and flagged and ground_mode != GROUND_NONE

@@ -37,12 +37,18 @@ def _quadratic_interval(a, b, c):
 
 @kernel
 def sphere_interval(p0, p1, cx, cy, cz, r):
-    dx = p1[0] - p0[0]
-    dy = p1[1] - p0[1]
-    dz = p1[2] - p0[2]
-    fx = p0[0] - cx
-    fy = p0[1] - cy
-    fz = p0[2] - cz
+    return sphere_interval_along(p0[0], p0[1], p0[2], p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2], cx, cy, cz, r)
+
+
+@kernel
+def sphere_interval_along(x0, y0, z0, dx, dy, dz, cx, cy, cz, r):
+    """``sphere_interval`` of the segment from (x0, y0, z0) along (dx, dy, dz): the same code, so
+    the same bits. Scalars only, so a loop over many spheres keeps the segment in registers
+    (an array argument is re-read after every store the compiler cannot rule out as aliasing it).
+    """
+    fx = x0 - cx
+    fy = y0 - cy
+    fz = z0 - cz
     a = dx * dx + dy * dy + dz * dz
     b = 2.0 * (fx * dx + fy * dy + fz * dz)
     c = fx * fx + fy * fy + fz * fz - r * r

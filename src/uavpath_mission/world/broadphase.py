@@ -107,7 +107,15 @@ def with_broad_phase(arrays: WorldArrays, dimensions: int, level: int | None = N
     start, solids = K.build_cell_lists(arrays.spheres, arrays.cylinders, arrays.boxes, lo, cell_m, n)
     flags = _ground_flags(arrays, lo, cell_m, n)
     return arrays._replace(grid_lo=np.ascontiguousarray(lo), grid_cell_m=cell_m, grid_n=n,
-                           grid_start=start, grid_solids=solids, grid_ground=flags)
+                           grid_start=start, grid_solids=solids, grid_ground=flags,
+                           grid_spheres=_sphere_rows(arrays.spheres, solids))
+
+
+def _sphere_rows(spheres: np.ndarray, solids: np.ndarray) -> np.ndarray:
+    rows = np.zeros((solids.shape[0], 4))
+    is_sphere = solids < spheres.shape[0]
+    rows[is_sphere] = spheres[solids[is_sphere]]
+    return rows
 
 
 def _ground_flags(arrays: WorldArrays, lo: np.ndarray, cell_m: np.ndarray, n: np.ndarray) -> np.ndarray:
