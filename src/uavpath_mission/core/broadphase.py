@@ -141,11 +141,11 @@ def ground_flags(column_ground, grid_lo, cell_m, n, band_lo, band_hi):
 
 
 @kernel
-def _index(v, origin, size, n):
-    """Cell index of coordinate ``v`` on one axis, or -1 when it lies outside the grid."""
+def _index(v, origin, per_m, n):
+    """Cell index of coordinate ``v`` on one axis (``per_m`` = 1 / cell side), or -1 off the grid."""
     if n == 1:
         return 0
-    f = (v - origin) / size
+    f = (v - origin) * per_m
     if not (f >= 0.0 and f <= n):  # also rejects NaN
         return -1
     return min(int(f), n - 1)
@@ -167,8 +167,9 @@ def solid_interval(p0, p1, spheres, cylinders, boxes, s):
 
 
 @kernel
-def insert_sorted(ids, count, s):
-    """Insert ``s`` into the ascending ``ids[:count]`` unless it is there; returns the new count."""
+def insert_sorted(ids, values, count, s, v):
+    """Insert ``s`` into the ascending ``ids[:count]``, and ``v`` at the same place in ``values``,
+    unless ``s`` is there already; returns the new count."""
     m = count
     while m > 0 and ids[m - 1] > s:
         m -= 1
@@ -176,20 +177,27 @@ def insert_sorted(ids, count, s):
         return count
     for q in range(count, m, -1):
         ids[q] = ids[q - 1]
+        values[q] = values[q - 1]
     ids[m] = s
+    values[m] = v
     return count + 1
 
 
 @kernel
-def axis_walk(v0, v1, origin, size, n):
-    """(first cell, last cell, t of the first crossing, t between crossings) on one axis."""
-    a = _index(v0, origin, size, n)
-    b = _index(v1, origin, size, n)
+def axis_walk(v0, v1, origin, size, per_m, n):
+    """(first cell, last cell, t of the first crossing, t between crossings) on one axis.
+
+    ``per_m`` is ``1 / size``: products by reciprocals instead of four divisions per axis, a
+    sizeable part of a short leg's walk. They move a cell index or a crossing by an ulp or two,
+    far inside ``GRID_SLACK_M``, so the visited lists still cover every point of the segment.
+    """
+    a = _index(v0, origin, per_m, n)
+    b = _index(v1, origin, per_m, n)
     if a < 0 or b < 0 or a == b:
         return a, b, math.inf, math.inf
     boundary = origin + (a + 1 if b > a else a) * size
-    d = v1 - v0
-    return a, b, (boundary - v0) / d, size / abs(d)
+    per_d = 1.0 / (v1 - v0)
+    return a, b, (boundary - v0) * per_d, size * abs(per_d)
 
 
 @kernel
@@ -217,9 +225,9 @@ def segment_cells(p0, p1, grid_lo, cell_m, n, out):
 
     The cost kernel's walk (``cost._leg_collision``); ``out`` needs ``n[0] + n[1] + n[2]`` entries.
     """
-    i, i1, ti, di = axis_walk(p0[0], p1[0], grid_lo[0], cell_m[0], n[0])
-    j, j1, tj, dj = axis_walk(p0[1], p1[1], grid_lo[1], cell_m[1], n[1])
-    k, k1, tk, dk = axis_walk(p0[2], p1[2], grid_lo[2], cell_m[2], n[2])
+    i, i1, ti, di = axis_walk(p0[0], p1[0], grid_lo[0], cell_m[0], 1.0 / cell_m[0], n[0])
+    j, j1, tj, dj = axis_walk(p0[1], p1[1], grid_lo[1], cell_m[1], 1.0 / cell_m[1], n[1])
+    k, k1, tk, dk = axis_walk(p0[2], p1[2], grid_lo[2], cell_m[2], 1.0 / cell_m[2], n[2])
     if min(i, i1, j, j1, k, k1) < 0:
         return -1
     steps = abs(i1 - i) + abs(j1 - j) + abs(k1 - k)

@@ -66,8 +66,8 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
     A leg tests every solid, kind by kind (the order of the ids), unless the world has a
     broad-phase grid and both ends lie on it. Then it walks its cells
     (``broadphase.axis_walk``/``walk_step``) and runs the exact test on every solid listed in
-    a visited cell; the ids it enters are kept ascending and unique (``hits``) and their chords
-    summed in id order afterwards, and the ground is tested only when a visited cell is
+    a visited cell; the ids it enters are kept ascending and unique (``hits``, their chords beside
+    them) and the chords summed in id order afterwards, and the ground is tested only when a visited cell is
     flagged: the sums of testing everything, to the last bit.
 
     A solid listed in several visited cells is tested again in each: a sphere's test from its
@@ -86,12 +86,17 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
     cell_m = world.grid_cell_m
     start = world.grid_start
     solids = world.grid_solids
+    per_m_x = 1.0 / cell_m[0]
+    per_m_y = 1.0 / cell_m[1]
+    per_m_z = 1.0 / cell_m[2]
     flags = world.grid_ground
     # The leg's ends are copied into two small arrays of this call: row views of the path would
     # be reference-counted leg by leg.
     p0 = np.empty(3)
     p1 = np.empty(3)
     hits = hit_buffer(world)
+    # The chord of each hit, kept beside its id: summed in id order once the walk is done.
+    chords_m = np.empty(hits.shape[0])
     band_lo = world.agl_lo_m + world.terrain_pad_m
     band_hi = world.agl_hi_m - world.terrain_pad_m
     for p in range(first, last):
@@ -119,9 +124,9 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
                 z0 = p0[2]
                 # DDA state per axis: cell, last cell, t of the next crossing, t between crossings.
                 # Only scalars cross kernel boundaries here (arrays would be reference-counted).
-                i, i1, ti, di = axis_walk(p0[0], p1[0], grid_lo[0], cell_m[0], n[0])
-                j_, j1, tj, dj = axis_walk(p0[1], p1[1], grid_lo[1], cell_m[1], n[1])
-                k, k1, tk, dk = axis_walk(p0[2], p1[2], grid_lo[2], cell_m[2], n[2])
+                i, i1, ti, di = axis_walk(p0[0], p1[0], grid_lo[0], cell_m[0], per_m_x, n[0])
+                j_, j1, tj, dj = axis_walk(p0[1], p1[1], grid_lo[1], cell_m[1], per_m_y, n[1])
+                k, k1, tk, dk = axis_walk(p0[2], p1[2], grid_lo[2], cell_m[2], per_m_z, n[2])
                 if min(i, i1, j_, j1, k, k1) >= 0:  # both ends on the grid
                     walked = True
                     flagged = False
@@ -137,12 +142,11 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
                             else:
                                 t_in, t_out = solid_interval(p0, p1, s, c, b, sid)
                             if t_out > t_in:
-                                count = insert_sorted(hits, count, sid)
+                                count = insert_sorted(hits, chords_m, count, sid, (t_out - t_in) * seg_len)
                         if q < steps:
                             i, j_, k, ti, tj, tk = walk_step(i, j_, k, i1, j1, k1, ti, tj, tk, di, dj, dk)
                     for m in range(count):
-                        t_in, t_out = solid_interval(p0, p1, s, c, b, hits[m])
-                        inside += (t_out - t_in) * seg_len
+                        inside += chords_m[m]
             if not walked:
                 for i in range(s.shape[0]):
                     t_in, t_out = sphere_interval(p0, p1, s[i, 0], s[i, 1], s[i, 2], s[i, 3])
