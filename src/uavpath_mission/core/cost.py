@@ -134,6 +134,10 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
                     for q in range(steps + 1):
                         cell = i + n[0] * (j_ + n[1] * k)
                         flagged = flagged or flags[cell] != 0
+                        # The next cell is found before this one's tests, which do not need it, so
+                        # the walk's chain of dependent steps runs alongside them.
+                        if q < steps:
+                            i, j_, k, ti, tj, tk = walk_step(i, j_, k, i1, j1, k1, ti, tj, tk, di, dj, dk)
                         for m in range(start[cell], start[cell + 1]):
                             sid = solids[m]
                             if sid < ns:
@@ -143,8 +147,6 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
                                 t_in, t_out = solid_interval(p0, p1, s, c, b, sid)
                             if t_out > t_in:
                                 count = insert_sorted(hits, chords_m, count, sid, (t_out - t_in) * seg_len)
-                        if q < steps:
-                            i, j_, k, ti, tj, tk = walk_step(i, j_, k, i1, j1, k1, ti, tj, tk, di, dj, dk)
                     for m in range(count):
                         inside += chords_m[m]
             if not walked:
