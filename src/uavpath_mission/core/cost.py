@@ -18,6 +18,7 @@ from .geometry import (
     cylinder_interval,
     segment_ground_length,
     sphere_interval,
+    sphere_interval_along,
 )
 
 
@@ -65,30 +66,37 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
     A leg tests every solid, kind by kind (the order of the ids), unless the world has a
     broad-phase grid and both ends lie on it. Then it walks its cells
     (``broadphase.axis_walk``/``walk_step``) and runs the exact test on every solid listed in
-    a visited cell, once per leg (``seen``); the ids it enters are kept ascending (``hits``, one
-    entry per solid) and their chords summed in id order afterwards, and the ground is tested
-    only when a visited cell is flagged: the sums of testing everything, to the last bit.
+    a visited cell; the ids it enters are kept ascending and unique (``hits``, their chords beside
+    them) and the chords summed in id order afterwards, and the ground is tested only when a visited cell is
+    flagged: the sums of testing everything, to the last bit.
+
+    A solid listed in several visited cells is tested again in each: a sphere's test from its
+    cell's contiguous row (``grid_spheres``) is cheaper than a per-leg "already tested" mark,
+    whose scattered read and store, and unpredictable branch, cost more than the repeats.
     """
     s = world.spheres
     c = world.cylinders
     b = world.boxes
     ns = s.shape[0]
-    nc = c.shape[0]
     n = world.grid_n
-    gridded = n[0] > 0
+    rows = world.grid_spheres
+    # A grid whose sphere rows do not match its lists (built by hand) is ignored, not misread.
+    gridded = n[0] > 0 and rows.shape[0] == world.grid_solids.shape[0]
     grid_lo = world.grid_lo
     cell_m = world.grid_cell_m
     start = world.grid_start
     solids = world.grid_solids
+    per_m_x = 1.0 / cell_m[0]
+    per_m_y = 1.0 / cell_m[1]
+    per_m_z = 1.0 / cell_m[2]
     flags = world.grid_ground
     # The leg's ends are copied into two small arrays of this call: row views of the path would
     # be reference-counted leg by leg.
     p0 = np.empty(3)
     p1 = np.empty(3)
     hits = hit_buffer(world)
-    # seen[s] == leg number: solid s was already tested on this leg (it is listed in several cells).
-    seen = np.full(hits.shape[0], -1, dtype=np.int64)
-    leg_no = 0
+    # The chord of each hit, kept beside its id: summed in id order once the walk is done.
+    chords_m = np.empty(hits.shape[0])
     band_lo = world.agl_lo_m + world.terrain_pad_m
     band_hi = world.agl_hi_m - world.terrain_pad_m
     for p in range(first, last):
@@ -111,11 +119,14 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
             flagged = True
             walked = False
             if gridded:
+                x0 = p0[0]
+                y0 = p0[1]
+                z0 = p0[2]
                 # DDA state per axis: cell, last cell, t of the next crossing, t between crossings.
                 # Only scalars cross kernel boundaries here (arrays would be reference-counted).
-                i, i1, ti, di = axis_walk(p0[0], p1[0], grid_lo[0], cell_m[0], n[0])
-                j_, j1, tj, dj = axis_walk(p0[1], p1[1], grid_lo[1], cell_m[1], n[1])
-                k, k1, tk, dk = axis_walk(p0[2], p1[2], grid_lo[2], cell_m[2], n[2])
+                i, i1, ti, di = axis_walk(p0[0], p1[0], grid_lo[0], cell_m[0], per_m_x, n[0])
+                j_, j1, tj, dj = axis_walk(p0[1], p1[1], grid_lo[1], cell_m[1], per_m_y, n[1])
+                k, k1, tk, dk = axis_walk(p0[2], p1[2], grid_lo[2], cell_m[2], per_m_z, n[2])
                 if min(i, i1, j_, j1, k, k1) >= 0:  # both ends on the grid
                     walked = True
                     flagged = False
@@ -123,27 +134,21 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
                     for q in range(steps + 1):
                         cell = i + n[0] * (j_ + n[1] * k)
                         flagged = flagged or flags[cell] != 0
-                        for m in range(start[cell], start[cell + 1]):
-                            sid = solids[m]
-                            if seen[sid] == leg_no:
-                                continue
-                            seen[sid] = leg_no
-                            if sid < ns:
-                                t_in, t_out = sphere_interval(p0, p1, s[sid, 0], s[sid, 1], s[sid, 2], s[sid, 3])
-                            elif sid < ns + nc:
-                                r = sid - ns
-                                t_in, t_out = cylinder_interval(p0, p1, c[r, 0], c[r, 1], c[r, 2], c[r, 3], c[r, 4])
-                            else:
-                                r = sid - ns - nc
-                                t_in, t_out = box_interval(p0, p1, b[r, 0], b[r, 1], b[r, 2], b[r, 3], b[r, 4],
-                                                           b[r, 5])
-                            if t_out > t_in:
-                                count = insert_sorted(hits, count, sid)
+                        # The next cell is found before this one's tests, which do not need it, so
+                        # the walk's chain of dependent steps runs alongside them.
                         if q < steps:
                             i, j_, k, ti, tj, tk = walk_step(i, j_, k, i1, j1, k1, ti, tj, tk, di, dj, dk)
+                        for m in range(start[cell], start[cell + 1]):
+                            sid = solids[m]
+                            if sid < ns:
+                                t_in, t_out = sphere_interval_along(x0, y0, z0, dx, dy, dz, rows[m, 0], rows[m, 1],
+                                                                    rows[m, 2], rows[m, 3])
+                            else:
+                                t_in, t_out = solid_interval(p0, p1, s, c, b, sid)
+                            if t_out > t_in:
+                                count = insert_sorted(hits, chords_m, count, sid, (t_out - t_in) * seg_len)
                     for m in range(count):
-                        t_in, t_out = solid_interval(p0, p1, s, c, b, hits[m])
-                        inside += (t_out - t_in) * seg_len
+                        inside += chords_m[m]
             if not walked:
                 for i in range(s.shape[0]):
                     t_in, t_out = sphere_interval(p0, p1, s[i, 0], s[i, 1], s[i, 2], s[i, 3])
@@ -160,7 +165,6 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
                     if t_out > t_in:
                         inside += (t_out - t_in) * seg_len
                         count += 1
-            leg_no += 1
             solid_len += inside
             solid_count += count
             if (world.terrain_on > 0.0 and flagged and ground_mode != GROUND_NONE
