@@ -1,9 +1,11 @@
 """Cost-kernel throughput against its NumPy twin, on one thread and on every core, and against
 the arithmetic limit of the core.
 
-    python benchmarks/kernel_throughput.py [--repeats 9]
+    python benchmarks/kernel_throughput.py [--repeats 9] [--paths 200]
 
-Writes ``benchmarks/results/kernel_throughput.md``. Workload: ``scaling.py``'s (spheres at
+Writes ``benchmarks/results/kernel_throughput.md`` (``kernel_throughput_<P>.md`` for another
+``--paths``: one ``batch_cost`` call over P paths per timing, so P sets how much work each
+parallel region gets; a planner's call is its population, 50 by default). Workload: ``scaling.py``'s (spheres at
 11.3 % of a 100 m cube, P = 200 paths of K = 8 jittered inner points from corner to corner,
 9 legs each). Every timing is the median of ``--repeats`` calls, the 1-thread and all-thread
 calls interleaved in one process so that a change in the machine's load hits both alike.
@@ -111,12 +113,14 @@ def _twin_s_per_path(paths, arrays, repeats: int) -> tuple[float, np.ndarray]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=9)
+    ap.add_argument("--paths", type=int, default=N_PATHS, help="paths per batch_cost call")
     args = ap.parse_args()
+    n_paths = args.paths
     cores = numba.config.NUMBA_NUM_THREADS
     threads = (1, cores)
     rate = core_flop_rate(args.repeats)
     limit_tests = rate / FLOPS_PER_TEST
-    paths = corridor_paths(N_PATHS, K)
+    paths = corridor_paths(n_paths, K)
     legs = paths.shape[1] - 1
     lines = ["# Cost-kernel throughput", "", *machine_lines(), ""]
     lines += [
@@ -124,7 +128,7 @@ def main() -> None:
          f"**{rate / 1e9:.1f} Gflop/s** on one core. A sphere test that rejects costs {FLOPS_PER_TEST} "
          f"flops, so the arithmetic limit is **{limit_tests / 1e9:.2f} G tests/s per core**."),
         "",
-        (f"Workload: {N_PATHS} paths of K = {K} inner points ({legs} legs), spheres at 11.3 % of a 100 m "
+        (f"Workload: {n_paths} paths of K = {K} inner points ({legs} legs), spheres at 11.3 % of a 100 m "
          f"cube (see `benchmarks/scaling.py`); median of {args.repeats}; twin on {TWIN_PATHS} paths."),
         "",
         ("| spheres | twin µs/path | **all solids**: 1 thread µs/path | paths/s | vs twin | tests/s "
@@ -136,16 +140,16 @@ def main() -> None:
         _, plain = sphere_world(n)
         shipped = with_broad_phase(plain, 3) if broad_phase_pays(plain) else plain
         twin_s, twin_costs = _twin_s_per_path(paths, plain, args.repeats)
-        out = np.empty(N_PATHS)
+        out = np.empty(n_paths)
         batch_cost(paths, plain, PARAMS, out)
         np.testing.assert_allclose(out[:TWIN_PATHS], twin_costs, rtol=1e-9, atol=1e-9)
-        check = np.empty(N_PATHS)
+        check = np.empty(n_paths)
         batch_cost(paths, shipped, PARAMS, check)
         assert np.array_equal(out, check)
         t_plain = _interleaved(lambda a=plain, o=out: batch_cost(paths, a, PARAMS, o), threads, args.repeats)
         t_ship = _interleaved(lambda a=shipped, o=out: batch_cost(paths, a, PARAMS, o), threads, args.repeats)
-        p1, pn = t_plain[1] / N_PATHS, t_plain[cores] / N_PATHS
-        s1, sn = t_ship[1] / N_PATHS, t_ship[cores] / N_PATHS
+        p1, pn = t_plain[1] / n_paths, t_plain[cores] / n_paths
+        s1, sn = t_ship[1] / n_paths, t_ship[cores] / n_paths
         tests_per_s = legs * n / p1
         lines.append(
             f"| {n} | {twin_s * 1e6:.0f} | {p1 * 1e6:.2f} | {1 / p1:,.0f} | {twin_s / p1:.0f}x "
@@ -153,7 +157,8 @@ def main() -> None:
             f"| {s1 * 1e6:.2f} | {1 / s1:,.0f} | {twin_s / s1:.0f}x | {sn * 1e6:.2f} | {s1 / sn:.2f}x |")
     lines += ["", load_line(), ""]
     RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "kernel_throughput.md").write_text("\n".join(lines))
+    name = "kernel_throughput.md" if n_paths == N_PATHS else f"kernel_throughput_{n_paths}.md"
+    (RESULTS / name).write_text("\n".join(lines))
     print("\n".join(lines))
 
 
