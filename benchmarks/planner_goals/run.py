@@ -8,7 +8,9 @@ For every shipped scenario, through the real CLI (``uavpath-mission compare --js
    median gap of the path length to the reference optimum;
 2. BOA, PSO and ACO at one evaluation budget, ``population x (iterations + 1)`` (what PSO and
    ACO spend at the scenario's settings): median cost, so the ranking is at equal work;
-3. the default BOA run (50 x 100 on fig11, once compiled): median wall time of 20 plans.
+3. the same budget with the final refinement swapped: BOA without it, PSO and ACO with BOA's
+   (``polish_share`` 0.15), so it shows what BOA's lead owes to the refinement;
+4. the default BOA run (50 x 100 on fig11, once compiled): median wall time of 20 plans.
 """
 
 from __future__ import annotations
@@ -58,6 +60,33 @@ def default_boa_ms(repeats: int = 20) -> float:
     return statistics.median(times) * 1e3
 
 
+def swapped(sc, seeds: int, budget: int) -> dict[str, tuple[float, float, float]]:
+    """Per variant: (median cost, median gap %, kernel-clean rate) at ``budget`` evaluations."""
+    from uavpath_mission.cli.study import reference_of
+    from uavpath_mission.planning.aco import AcoParams, AcoPlanner
+    from uavpath_mission.planning.boa import BoaParams, BoaPlanner
+    from uavpath_mission.planning.problem import Termination
+    from uavpath_mission.planning.pso import PsoParams, PsoPlanner
+
+    cfg = sc.planner
+    size = {"population": cfg.population, "n_points": cfg.max_waypoints}
+    variants = {
+        "boa, no refinement": BoaPlanner(BoaParams(**size, polish_share=0.0)),
+        "pso + refinement": PsoPlanner(PsoParams(**size, polish_share=0.15)),
+        "aco + refinement": AcoPlanner(AcoParams(**size, polish_share=0.15)),
+    }
+    problem = problem_of(sc, cfg)
+    ref = reference_of(sc)
+    out = {}
+    for name, planner in variants.items():
+        runs = [planner.solve(problem, Termination(max_iters=100_000, max_evaluations=budget),
+                              np.random.default_rng(seed)) for seed in range(1, seeds + 1)]
+        out[name] = (statistics.median(r.breakdown.cost for r in runs),
+                     100 * ref.gap(statistics.median(r.breakdown.length_m for r in runs)),
+                     sum(r.breakdown.feasible for r in runs) / len(runs))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=20)
@@ -72,6 +101,7 @@ def main() -> None:
              "| scenario | K | planner | valid | median gap | best | worst | median evaluations |",
              "|---|---|---|---:|---:|---:|---:|---:|"]
     budget_rows = []
+    swap_rows = []
     for path in MISSIONS:
         sc = load_scenario(path)
         d = compare(path, args.seeds)
@@ -87,9 +117,18 @@ def main() -> None:
         best = min(costs, key=costs.get)
         budget_rows.append(f"| {sc.name} | {budget} | " + " | ".join(
             f"{costs[n]:.3f} ({pct(gaps[n])})" for n in PLANNERS) + f" | {best} |")
+        alt = swapped(sc, args.seeds, budget)
+        swap_rows.append(f"| {sc.name} | {costs['boa']:.3f} ({pct(gaps['boa'])}) | " + " | ".join(
+            f"{c:.3f} ({pct(g)}){'' if ok == 1 else f', {ok:.0%} clean'}" for c, g, ok in alt.values()) + " |")
     lines += ["", "## At one evaluation budget", "",
               "Median cost (median gap) over the seeds; budget = population x (iterations + 1).", "",
               "| scenario | budget | boa | pso | aco | lowest |", "|---|---:|---:|---:|---:|---|", *budget_rows]
+    lines += ["", "## The same budget with the final refinement swapped", "",
+              "Median cost (median gap of the median length) over the same seeds: BOA as shipped (from the "
+              "table above), BOA without its refinement, PSO and ACO given BOA's (15 % of the budget). "
+              "Not a goal; it shows what BOA's lead owes to the refinement.", "",
+              "| scenario | boa | boa, no refinement | pso + refinement | aco + refinement |",
+              "|---|---:|---:|---:|---:|", *swap_rows]
     lines += ["", "## Speed", "", f"Default BOA run (50 butterflies x 100 iterations) on fig11_spheres_3d, "
               f"compiled: median {default_boa_ms():.1f} ms over 20 seeds.", "",
               f"Total {time.perf_counter() - started:.0f} s."]

@@ -15,6 +15,7 @@ import numpy as np
 from ..core.aco import aco_iterate
 from ..core.cost import batch_cost
 from .base import Encoding, finish, run_chunked
+from .polish import refine_result, split_budget
 from .problem import PlannerSpecs, PlanningProblem, PlanResult, Progress, Termination
 
 
@@ -25,6 +26,9 @@ class AcoParams:
     archive: int = 50  # k, archive size (Socha & Dorigo: 50)
     q: float = 1e-4  # locality (Socha & Dorigo: 1e-4, i.e. every ant follows the best entry)
     xi: float = 0.85  # deviation factor (Socha & Dorigo: 0.85)
+    # Off by default, so the planner stays canonical; BOA's share (0.15) makes it comparable
+    # with BOA's final refinement (benchmarks/planner_goals).
+    polish_share: float = 0.0
     free_share: float = 0.25  # as BOA: share of the first archive seeded through free cells
 
 
@@ -44,6 +48,7 @@ class AcoPlanner:
     def solve(self, problem: PlanningProblem, stop: Termination, rng: np.random.Generator,
               progress: Progress | None = None) -> PlanResult:
         prm = self.params
+        stop, polish_evals = split_budget(stop, prm.polish_share, prm.population)
         enc = Encoding(problem, prm.n_points)
         arch_u = enc.initial_population(prm.archive, rng, prm.free_share)
         arch_cost = np.empty(prm.archive)
@@ -65,5 +70,6 @@ class AcoPlanner:
         iters = run_chunked(step, stop, progress, prm.population,
                             lambda: prm.archive + prm.population * state["iters"])
         path = enc.decode(arch_u[0])[0]
-        return finish(problem, path, history, iters, prm.archive + prm.population * iters, self.name,
-                      asdict(prm))
+        result = finish(problem, path, history, iters, prm.archive + prm.population * iters, self.name,
+                        asdict(prm))
+        return refine_result(problem, result, polish_evals, rng)

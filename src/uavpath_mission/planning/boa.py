@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -12,7 +12,7 @@ from ..core.boa import BoaSettings, boa_iterate, weighted
 from ..core.cost import batch_terms
 from ..core.encoding import decode_masked_into
 from .base import Encoding, finish, run_chunked
-from .polish import polish
+from .polish import refine_result, split_budget
 from .problem import PlannerSpecs, PlanningProblem, PlanResult, Progress, Termination
 
 
@@ -62,11 +62,7 @@ class BoaPlanner:
         prm = self.params
         # The agent's last task is "improving the final path": a share of the budget is kept for
         # refining the elite (planning.polish), which moves all its points at once.
-        if stop.max_evaluations is not None:
-            polish_evals = int(prm.polish_share * stop.max_evaluations)
-            stop = replace(stop, max_evaluations=stop.max_evaluations - polish_evals)
-        else:
-            polish_evals = int(prm.polish_share * prm.population * (stop.max_iters + 1))
+        stop, polish_evals = split_budget(stop, prm.polish_share, prm.population)
         enc = Encoding(problem, prm.n_points)
         us = enc.initial_population(prm.population, rng, prm.free_share)
         active = np.ones((prm.population, prm.n_points), dtype=np.uint8)
@@ -97,9 +93,6 @@ class BoaPlanner:
         full = np.empty((problem.head.shape[0] + prm.n_points + problem.tail.shape[0], 3))
         decode_masked_into(elite_u, elite_active, *enc.kernel_args()[:6], full)
         keep = np.r_[np.ones(problem.head.shape[0], bool), elite_active.astype(bool), np.ones(problem.tail.shape[0], bool)]
-        path, spent = polish(problem, full[keep], polish_evals, rng)
-        if iters > 0:  # the refinement counts as part of the last iteration
-            history[iters - 1] = min(history[iters - 1], problem.evaluate(path).cost)
-        info = asdict(prm) | {"throws": int(counts[1]), "points_used": int(elite_active.sum()),
-                              "polish_evaluations": spent, "cost_before_polish": state["elite"]}
-        return finish(problem, path, history, iters, int(counts[0]) + spent, self.name, info)
+        info = asdict(prm) | {"throws": int(counts[1]), "points_used": int(elite_active.sum())}
+        result = finish(problem, full[keep], history, iters, int(counts[0]), self.name, info)
+        return refine_result(problem, result, polish_evals, rng)

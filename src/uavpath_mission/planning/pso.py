@@ -15,6 +15,7 @@ import numpy as np
 from ..core.cost import batch_cost
 from ..core.pso import pso_iterate
 from .base import Encoding, finish, run_chunked
+from .polish import refine_result, split_budget
 from .problem import PlannerSpecs, PlanningProblem, PlanResult, Progress, Termination
 
 
@@ -32,6 +33,9 @@ class PsoParams:
     # |v| <= vmax_frac * (range of a normalised coordinate, 2): 0.5 * 2 = 1 = X_max, the
     # clamp Eberhart & Shi (2000) recommend with constriction.
     vmax_frac: float = 0.5
+    # Off by default, so the planner stays canonical; BOA's share (0.15) makes it comparable
+    # with BOA's final refinement (benchmarks/planner_goals).
+    polish_share: float = 0.0
     free_share: float = 0.25  # as BOA: share of the first swarm seeded through free cells
 
 
@@ -49,6 +53,7 @@ class PsoPlanner:
     def solve(self, problem: PlanningProblem, stop: Termination, rng: np.random.Generator,
               progress: Progress | None = None) -> PlanResult:
         prm = self.params
+        stop, polish_evals = split_budget(stop, prm.polish_share, prm.population)
         enc = Encoding(problem, prm.n_points)
         us = enc.initial_population(prm.population, rng, prm.free_share)
         vel = np.zeros_like(us)  # zero initial velocity (Engelbrecht 2012): no early roaming
@@ -74,4 +79,5 @@ class PsoPlanner:
         iters = run_chunked(step, stop, progress, prm.population,
                             lambda: prm.population * (1 + state["iters"]))
         path = enc.decode(best_u)[0]
-        return finish(problem, path, history, iters, prm.population * (iters + 1), self.name, asdict(prm))
+        result = finish(problem, path, history, iters, prm.population * (iters + 1), self.name, asdict(prm))
+        return refine_result(problem, result, polish_evals, rng)
