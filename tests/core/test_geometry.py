@@ -592,3 +592,44 @@ def test_flat_ground_band_length_is_exact(z0, z1, lo, width, length):
     z = z0 + t * (z1 - z0)
     sampled = length * np.mean((z < lo) | (z > lo + width))
     assert abs(k - sampled) <= length * 2e-5 + 1e-9
+
+
+def _unpruned_ground_length(p0, p1, peaks, lo, hi, pad_m, max_step_m):
+    """``segment_ground_length`` sampling every point of every piece (the kernel before pruning)."""
+    from uavpath_mission.core.geometry import GROUND_PIECE_M, flat_band_length, peak_slope_bound
+
+    p0, p1 = _vec(p0), _vec(p1)
+    if peaks.shape[0] == 0:
+        return flat_band_length(p0[2], p1[2], lo, hi, math.sqrt((p1[0] - p0[0]) ** 2 + (p1[1] - p0[1]) ** 2 + (p1[2] - p0[2]) ** 2))
+    pieces = max(1, math.ceil(np.linalg.norm(p1 - p0) / GROUND_PIECE_M))
+    total = 0.0
+    for k in range(pieces):
+        a = np.array([p0[i] + (k / pieces) * (p1[i] - p0[i]) for i in range(3)])
+        b = np.array([p0[i] + ((k + 1) / pieces) * (p1[i] - p0[i]) for i in range(3)])
+        g = peak_slope_bound(peaks, min(a[0], b[0]), min(a[1], b[1]), max(a[0], b[0]), max(a[1], b[1]))
+        total += segment_terrain_length(a, b, peaks, lo, hi, min(max_step_m, 2.0 * pad_m / math.sqrt(1.0 + g * g)))
+    return total
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seg=segments(), peaks=peak_rows, lo=st.floats(0.1, 20.0), width=st.floats(0.0, 80.0),
+       pad=st.sampled_from([0.01, 0.1, 0.5]))
+def test_pruned_ground_length_is_the_full_sampling_bit_for_bit(seg, peaks, lo, width, pad):
+    from uavpath_mission.core.geometry import segment_ground_length
+
+    k = segment_ground_length(_vec(seg[0]), _vec(seg[1]), peaks, lo, lo + width, pad, 1.0)
+    assert k == _unpruned_ground_length(seg[0], seg[1], peaks, lo, lo + width, pad, 1.0)
+
+
+def test_pruned_ground_length_over_hills_hugging_the_band():
+    """Legs that graze the band's floor and ceiling over steep peaks: every interval scored, still equal."""
+    from uavpath_mission.core.geometry import segment_ground_length
+
+    peaks = np.array([[20.0, 12.0, 14.0, 20.0], [26.0, 24.0, 22.0, 30.0], [16.0, 30.0, 8.0, 20.0]])
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        p0 = np.r_[rng.uniform(0, 40, 2), rng.uniform(0, 30)]
+        p1 = np.r_[rng.uniform(0, 40, 2), rng.uniform(0, 30)]
+        for lo, hi in ((1.1, 45.0), (1.1, 3.0), (0.1, 1e9)):
+            assert segment_ground_length(p0, p1, peaks, lo, hi, 0.1, 1.0) == \
+                _unpruned_ground_length(p0, p1, peaks, lo, hi, 0.1, 1.0)

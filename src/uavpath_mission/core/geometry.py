@@ -187,13 +187,86 @@ def flat_band_length(z0, z1, lo, hi, length):
     return length * min(1.0, below + above)
 
 
+# Lipschitz certificates must beat this much floating-point error in the margins (metres).
+CERTIFY_TOL_M = 1e-9
+STACK_DEPTH = 64  # pending sample intervals of the pruned ground test (n < 2^60 samples)
+
+
+@kernel
+def _sample_margin(p0, dx, dy, dz, k, n, peaks, lo, hi):
+    """Band margin at sample k of n, at the very point ``segment_terrain_length`` samples."""
+    t = k / n
+    return _band_margin(peaks, p0[0] + t * dx, p0[1] + t * dy, p0[2] + t * dz, lo, hi)
+
+
+@kernel
+def _pruned_terrain_length(p0, p1, peaks, lo, hi, step_m, slope, stack_i, stack_m):
+    """``segment_terrain_length(p0, p1, peaks, lo, hi, step_m)``, bit for bit, sampling less.
+
+    The margin changes along the segment by at most ``lip`` per metre (``slope`` bounds the
+    ground's gradient over the segment's footprint), so a run of samples whose end margins m_i
+    and m_j satisfy (m_i + m_j - lip * distance) / 2 > 0 has a positive margin at every sample
+    in between: those intervals add nothing, and they are skipped unsampled. Runs that are not
+    certified are halved; the intervals that remain are scored, in order, from the same samples
+    by the same rule, so the sum is the same to the last bit. Legs well inside the band cost a
+    handful of samples instead of one per few centimetres over steep ground.
+    """
+    dx = p1[0] - p0[0]
+    dy = p1[1] - p0[1]
+    dz = p1[2] - p0[2]
+    length = math.sqrt(dx * dx + dy * dy + dz * dz)
+    n = max(1, int(math.ceil(length / step_m)))
+    ds = length / n
+    if length == 0.0:
+        return 0.0
+    lip = (abs(dz) + slope * math.sqrt(dx * dx + dy * dy)) / length
+    total = 0.0
+    top = 0
+    stack_i[0, 0] = 0
+    stack_i[0, 1] = n
+    stack_m[0, 0] = _band_margin(peaks, p0[0], p0[1], p0[2], lo, hi)
+    stack_m[0, 1] = _sample_margin(p0, dx, dy, dz, n, n, peaks, lo, hi)
+    top = 1
+    while top > 0:
+        top -= 1
+        i = stack_i[top, 0]
+        j = stack_i[top, 1]
+        m_prev = stack_m[top, 0]
+        m = stack_m[top, 1]
+        if j - i == 1:
+            if m_prev < 0.0 and m < 0.0:
+                total += ds
+            elif m_prev < 0.0:
+                total += ds * ((-m_prev) / (m - m_prev))
+            elif m < 0.0:
+                total += ds * ((-m) / (m_prev - m))
+            continue
+        if 0.5 * (m_prev + m - lip * ((j - i) * ds)) > CERTIFY_TOL_M:
+            continue
+        mid = (i + j) // 2
+        m_mid = _sample_margin(p0, dx, dy, dz, mid, n, peaks, lo, hi)
+        # Right half first, so the left half is scored first: the intervals add up in order.
+        stack_i[top, 0] = mid
+        stack_i[top, 1] = j
+        stack_m[top, 0] = m_mid
+        stack_m[top, 1] = m
+        stack_i[top + 1, 0] = i
+        stack_i[top + 1, 1] = mid
+        stack_m[top + 1, 0] = m_prev
+        stack_m[top + 1, 1] = m_mid
+        top += 2
+    return total
+
+
 @kernel
 def segment_ground_length(p0, p1, peaks, lo, hi, pad_m, max_step_m):
     """``segment_terrain_length`` with a step fitted to the local slope, piece by piece.
 
     Each piece of at most ``GROUND_PIECE_M`` is sampled at ``2 pad / sqrt(1 + G^2)`` (at most
     ``max_step_m``), G the slope bound over the piece's footprint, so the sampled clearance is
-    never more than ``pad_m`` above the true one: far from the peaks the steps grow long.
+    never more than ``pad_m`` above the true one: far from the peaks the steps grow long. Within
+    a piece, runs of samples that G proves inside the band are skipped
+    (``_pruned_terrain_length``): the result is the one of sampling them all, bit for bit.
     """
     length = math.sqrt((p1[0] - p0[0]) ** 2 + (p1[1] - p0[1]) ** 2 + (p1[2] - p0[2]) ** 2)
     if peaks.shape[0] == 0:
@@ -201,6 +274,8 @@ def segment_ground_length(p0, p1, peaks, lo, hi, pad_m, max_step_m):
     pieces = max(1, int(math.ceil(length / GROUND_PIECE_M)))
     a = np.empty(3)
     b = np.empty(3)
+    stack_i = np.empty((STACK_DEPTH, 2), dtype=np.int64)
+    stack_m = np.empty((STACK_DEPTH, 2))
     total = 0.0
     for k in range(pieces):
         t0 = k / pieces
@@ -210,5 +285,5 @@ def segment_ground_length(p0, p1, peaks, lo, hi, pad_m, max_step_m):
             b[axis] = p0[axis] + t1 * (p1[axis] - p0[axis])
         g = peak_slope_bound(peaks, min(a[0], b[0]), min(a[1], b[1]), max(a[0], b[0]), max(a[1], b[1]))
         step = min(max_step_m, 2.0 * pad_m / math.sqrt(1.0 + g * g))
-        total += segment_terrain_length(a, b, peaks, lo, hi, step)
+        total += _pruned_terrain_length(a, b, peaks, lo, hi, step, g, stack_i, stack_m)
     return total
