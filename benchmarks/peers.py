@@ -164,7 +164,7 @@ class OurPeer:
         started = time.perf_counter()
         result = plan(problem, self.algorithm, seed=seed, iterations=MAX_ITERATIONS, population=cfg.population,
                       n_points=cfg.max_waypoints, max_leg_m=case.scenario.vehicle.max_leg_m,
-                      max_evaluations=evaluations)
+                      max_evaluations=evaluations, threads=self.threads)
         return result, time.perf_counter() - started
 
     def calibrate(self, case: Case) -> None:
@@ -457,7 +457,7 @@ def our_pso_run(case: Case, seed: int, threads: int) -> dict:
     cfg = case.scenario.planner
     started = time.perf_counter()
     result = plan(replace(case.problem), "pso", seed=seed, iterations=cfg.iterations, population=cfg.population,
-                  n_points=cfg.max_waypoints, max_leg_m=case.scenario.vehicle.max_leg_m)
+                  n_points=cfg.max_waypoints, max_leg_m=case.scenario.vehicle.max_leg_m, threads=threads)
     wall = time.perf_counter() - started
     gap, ok, _ = case.gap(result.path)
     return {"wall_s": wall, "evaluations": result.evaluations, "cost": result.breakdown.cost, "gap": gap, "valid": ok}
