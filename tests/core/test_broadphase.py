@@ -182,15 +182,26 @@ def spheres_world(n, radius_m, dimensions=3):
     return World(dimensions, LO, HI, obstacles=solids).compile(0.0)
 
 
-def test_cells_are_two_solid_sizes_unless_that_leaves_them_nearly_empty():
-    # 1000 spheres of 2 m diameter in 120 x 120 x 80 m: a cell holding 2 spheres' share of the
-    # volume is (2 * 1.152e6 / 1000) ** (1/3) = 13.2 m, more than 2 x 2 m.
-    assert cell_side_m(spheres_world(1000, 1.0), 3) == pytest.approx((2 * 120 * 120 * 80 / 1000) ** (1 / 3), rel=1e-4)
-    # Big spheres: the size wins (2 x the diameter of the kernel's grown 6 m spheres).
-    assert cell_side_m(spheres_world(1000, 6.0), 3) == pytest.approx(4 * (6.0 + KERNEL_EXTRA_MARGIN_M), rel=1e-6)
+def test_cells_are_four_sphere_sizes_unless_that_leaves_them_nearly_empty():
+    # 1000 spheres of 2 m diameter in 120 x 120 x 80 m: a cell holding 16 spheres' share of the
+    # volume is (16 * 1.152e6 / 1000) ** (1/3) = 26.4 m, more than 4 x 2 m.
+    assert cell_side_m(spheres_world(1000, 1.0), 3) == pytest.approx((16 * 120 * 120 * 80 / 1000) ** (1 / 3), rel=1e-4)
+    # Big spheres: the size wins (4 x the diameter of the kernel's grown 6 m spheres).
+    assert cell_side_m(spheres_world(1000, 6.0), 3) == pytest.approx(8 * (6.0 + KERNEL_EXTRA_MARGIN_M), rel=1e-6)
     # Mixed sizes: the median, so one huge box does not coarsen the grid.
     arrays = World(3, LO, HI, obstacles=(Sphere((0, 0, 40), 3.0),) * 5 + (Box((-50, -50, 0), (50, 50, 70)),)).compile(0.0)
-    assert cell_side_m(arrays._replace(spheres=np.repeat(arrays.spheres, 600, axis=0)), 3) == pytest.approx(4 * (3.0 + KERNEL_EXTRA_MARGIN_M), rel=1e-6)
+    assert cell_side_m(arrays._replace(spheres=np.repeat(arrays.spheres, 600, axis=0)), 3) == pytest.approx(8 * (3.0 + KERNEL_EXTRA_MARGIN_M), rel=1e-6)
+
+
+def test_cells_are_two_solid_sizes_when_most_solids_are_not_spheres():
+    # Cylinders and boxes get their exact test wherever they are listed: cells stay small.
+    rng = np.random.default_rng(2)
+    solids = tuple(Cylinder(tuple(rng.uniform(-50, 50, 2)), 1.0, 0.0, 20.0) for _ in range(300))
+    arrays = World(3, LO, HI, obstacles=solids + (Sphere((0, 0, 40), 1.0),) * 10).compile(0.0)
+    sizes = np.concatenate([2 * arrays.cylinders[:, 2], 2 * arrays.spheres[:, 3]])
+    sizes = np.maximum(sizes, np.concatenate([arrays.cylinders[:, 4] - arrays.cylinders[:, 3], sizes[300:]]))
+    share = (2 * 120.002 * 120.002 * 80.002 / 310) ** (1 / 3)
+    assert cell_side_m(arrays, 3) == pytest.approx(max(2 * float(np.median(sizes)), share), rel=1e-6)
 
 
 def test_cells_over_hills_stay_fine_enough_for_the_ground_flags():
@@ -275,16 +286,17 @@ def test_crowded_worlds_cost_the_same_with_and_without_grid(n_spheres):
 
 def test_sphere_rows_follow_the_cell_lists():
     arrays = with_broad_phase(_crowded_world(np.random.default_rng(3), 60), 3)
-    rows, ids = arrays.grid_spheres, arrays.grid_solids
+    soa, ids = arrays.grid_sphere_soa, arrays.grid_solids
     is_sphere = ids < arrays.spheres.shape[0]
-    assert rows.shape == (ids.shape[0], 4) and is_sphere.any() and not is_sphere.all()
-    np.testing.assert_array_equal(rows[is_sphere], arrays.spheres[ids[is_sphere]])
+    assert soa.shape == (4, ids.shape[0]) and is_sphere.any() and not is_sphere.all()
+    np.testing.assert_array_equal(soa.T[is_sphere], arrays.spheres[ids[is_sphere]])
+    assert np.all(np.isinf(soa[3, ~is_sphere]))  # other kinds always reach their own exact test
 
 
 def test_grid_without_matching_sphere_rows_is_ignored():
     # A grid assembled by hand without its rows must not be read past its end: every solid is tested.
     arrays = with_broad_phase(_crowded_world(np.random.default_rng(4), 60), 3)
-    stale = arrays._replace(grid_spheres=np.zeros((0, 4)))
+    stale = arrays._replace(grid_sphere_soa=np.zeros((4, 0)))
     rng = np.random.default_rng(5)
     for _ in range(50):
         path = np.ascontiguousarray(rng.uniform(LO, HI, (4, 3)))

@@ -36,9 +36,10 @@ class WorldArrays(NamedTuple):
     grid_start: np.ndarray = np.zeros(1, dtype=np.int64)  # (C + 1,) CSR offsets into grid_solids
     grid_solids: np.ndarray = np.zeros(0, dtype=np.int64)  # solid ids: spheres, cylinders, boxes
     grid_ground: np.ndarray = np.zeros(0, dtype=np.int8)  # (C,) 1 where the ground test is needed
-    # (M, 4) cx, cy, cz, radius of the sphere at grid_solids[m] (zeros for other kinds): a cell's
-    # spheres sit side by side in memory, so the cost kernel streams them instead of gathering by id.
-    grid_spheres: np.ndarray = np.zeros((0, 4))
+    # (4, M) rows cx, cy, cz, radius of the sphere at grid_solids[m] (radius inf for other kinds):
+    # a cell's spheres side by side, one row per coordinate, so the cost kernel's first pass
+    # over them runs on vectors (core.cellscan).
+    grid_sphere_soa: np.ndarray = np.zeros((4, 0))
 
 
 class CostParams(NamedTuple):

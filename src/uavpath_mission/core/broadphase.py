@@ -167,23 +167,6 @@ def solid_interval(p0, p1, spheres, cylinders, boxes, s):
 
 
 @kernel
-def insert_sorted(ids, values, count, s, v):
-    """Insert ``s`` into the ascending ``ids[:count]``, and ``v`` at the same place in ``values``,
-    unless ``s`` is there already; returns the new count."""
-    m = count
-    while m > 0 and ids[m - 1] > s:
-        m -= 1
-    if m > 0 and ids[m - 1] == s:
-        return count
-    for q in range(count, m, -1):
-        ids[q] = ids[q - 1]
-        values[q] = values[q - 1]
-    ids[m] = s
-    values[m] = v
-    return count + 1
-
-
-@kernel
 def axis_walk(v0, v1, origin, size, per_m, n):
     """(first cell, last cell, t of the first crossing, t between crossings) on one axis.
 

@@ -10,9 +10,11 @@ import math
 
 import numpy as np
 from numba import prange
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 from ._jit import kernel
-from .broadphase import axis_walk, insert_sorted, solid_interval, walk_step
+from .broadphase import axis_walk, solid_interval, walk_step
+from .cellscan import CHUNK, candidate_mask, sort_unique
 from .geometry import (
     box_interval,
     cylinder_interval,
@@ -43,9 +45,10 @@ def _is_ground_leg(path, j):
 
 @kernel
 def hit_buffer(world):
-    """Scratch space for the broad phase's hit list: one entry per solid (none without a grid)."""
+    """Scratch space for the broad phase's hit list (none without a grid): one entry per solid,
+    plus one chunk of a cell's solids, appended before the list is next made unique."""
     n_solids = world.spheres.shape[0] + world.cylinders.shape[0] + world.boxes.shape[0]
-    return np.empty(n_solids if world.grid_n[0] > 0 else 0, dtype=np.int64)
+    return np.empty(n_solids + CHUNK if world.grid_n[0] > 0 else 0, dtype=np.int64)
 
 
 GROUND_NONE = 0  # no ground test
@@ -65,23 +68,26 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
 
     A leg tests every solid, kind by kind (the order of the ids), unless the world has a
     broad-phase grid and both ends lie on it. Then it walks its cells
-    (``broadphase.axis_walk``/``walk_step``) and runs the exact test on every solid listed in
-    a visited cell; the ids it enters are kept ascending and unique (``hits``, their chords beside
-    them) and the chords summed in id order afterwards, and the ground is tested only when a visited cell is
-    flagged: the sums of testing everything, to the last bit.
+    (``broadphase.axis_walk``/``walk_step``) and tests every solid listed in a visited cell,
+    a chunk at a time: a vectorised discriminant pass (``cellscan.candidate_mask``), then the
+    exact test on the few it flags. The ids it enters are appended with their chords, made
+    ascending and unique when the leg is done (``cellscan.sort_unique``) and the chords summed
+    in id order, and the ground is tested only when a visited cell is flagged: the sums of
+    testing everything, to the last bit. A leg shorter than 1e-12 m, whose exact test does
+    not look at the discriminant, tests every solid.
 
-    A solid listed in several visited cells is tested again in each: a sphere's test from its
-    cell's contiguous row (``grid_spheres``) is cheaper than a per-leg "already tested" mark,
-    whose scattered read and store, and unpredictable branch, cost more than the repeats.
+    A solid listed in several visited cells is tested again in each: cheaper than a per-leg
+    "already tested" mark, whose scattered read and store cost more than the repeats.
     """
     s = world.spheres
     c = world.cylinders
     b = world.boxes
     ns = s.shape[0]
     n = world.grid_n
-    rows = world.grid_spheres
+    soa = world.grid_sphere_soa
     # A grid whose sphere rows do not match its lists (built by hand) is ignored, not misread.
-    gridded = n[0] > 0 and rows.shape[0] == world.grid_solids.shape[0]
+    gridded = n[0] > 0 and soa.shape[1] == world.grid_solids.shape[0]
+    n_solids = s.shape[0] + c.shape[0] + b.shape[0]
     grid_lo = world.grid_lo
     cell_m = world.grid_cell_m
     start = world.grid_start
@@ -118,7 +124,8 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
             count = 0
             flagged = True
             walked = False
-            if gridded:
+            a = dx * dx + dy * dy + dz * dz
+            if gridded and a >= 1e-24:
                 x0 = p0[0]
                 y0 = p0[1]
                 z0 = p0[2]
@@ -138,15 +145,26 @@ def _rows_terms(paths, first, last, world, op_range_m, ground_mode, out, offset)
                         # the walk's chain of dependent steps runs alongside them.
                         if q < steps:
                             i, j_, k, ti, tj, tk = walk_step(i, j_, k, i1, j1, k1, ti, tj, tk, di, dj, dk)
-                        for m in range(start[cell], start[cell + 1]):
-                            sid = solids[m]
-                            if sid < ns:
-                                t_in, t_out = sphere_interval_along(x0, y0, z0, dx, dy, dz, rows[m, 0], rows[m, 1],
-                                                                    rows[m, 2], rows[m, 3])
-                            else:
-                                t_in, t_out = solid_interval(p0, p1, s, c, b, sid)
-                            if t_out > t_in:
-                                count = insert_sorted(hits, chords_m, count, sid, (t_out - t_in) * seg_len)
+                        m1 = start[cell + 1]
+                        for first_m in range(start[cell], m1, CHUNK):
+                            mask = candidate_mask(soa, first_m, min(CHUNK, m1 - first_m), x0, y0, z0, dx, dy, dz, a)
+                            while mask != np.uint64(0):
+                                m = first_m + np.int64(trailing_zeros(mask))
+                                mask &= mask - np.uint64(1)
+                                sid = solids[m]
+                                if sid < ns:
+                                    t_in, t_out = sphere_interval_along(x0, y0, z0, dx, dy, dz, soa[0, m], soa[1, m],
+                                                                        soa[2, m], soa[3, m])
+                                else:
+                                    t_in, t_out = solid_interval(p0, p1, s, c, b, sid)
+                                # Written every time, kept by moving the end: no branch on the outcome.
+                                hits[count] = sid
+                                chords_m[count] = (t_out - t_in) * seg_len
+                                count += 1 if t_out > t_in else 0
+                            if count > n_solids:  # room for one more chunk
+                                count = sort_unique(hits, chords_m, count)
+                    if count > 1:
+                        count = sort_unique(hits, chords_m, count)
                     for m in range(count):
                         inside += chords_m[m]
             if not walked:

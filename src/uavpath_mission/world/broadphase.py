@@ -3,7 +3,8 @@
 ``with_broad_phase(arrays)`` returns the same compiled world with the grid filled in (see
 ``core.broadphase`` for what a cell holds and why the walk is exact). The cell side comes from
 the solids (``cell_side_m``): about two typical solid sizes, and never so small that a cell
-holds less than two solids' share of the world. Over hills it is also at most the level-2 side
+holds less than two solids' share of the world (four sizes and sixteen solids' share when
+most solids are spheres, whose first test is a cheap vector pass). Over hills it is also at most the level-2 side
 of the square decomposition (``a_2 = min(W, H) / 16``), so the ground flags stay useful. The
 last row and column run past the bounds instead of being clipped; 2-D worlds get one unbounded
 layer. ``level=L`` instead asks for the decomposition's level-L lattice (the tests use it).
@@ -24,6 +25,12 @@ BASE_LEVEL = 2
 MAX_CELLS = 1 << 21  # ~2 M cells: 17 MB of offsets and flags at most
 SIZES_PER_CELL = 2.0  # cell side / median solid size
 SOLIDS_PER_CELL = 2.0  # a cell is at least this many solids' share of the world's volume (area)
+# Twice the side when most solids are spheres: a listed sphere costs a share of a vector pass
+# (core.cellscan) where a cylinder or box gets its exact test, so larger cells, walked in
+# fewer steps, pay (benchmarks/scaling.py, 100-10 000 spheres: 2x the side is 10-20 % faster
+# than 1x, 1.5x, 2.5x or 3x).
+SPHERE_SIZES_PER_CELL = 4.0
+SPHERE_SOLIDS_PER_CELL = 16.0
 MIN_SOLIDS = 32  # below this, testing every solid is as fast as walking the grid
 # Points this far outside the bounds still fall in the grid (rounding in the planners' clamps).
 GRID_PAD_M = 1.0e-3
@@ -62,20 +69,23 @@ def _solid_sizes(arrays: WorldArrays, dimensions: int) -> np.ndarray:
 
 
 def cell_side_m(arrays: WorldArrays, dimensions: int) -> float:
-    """Cube side of the grid: ``max(2 x median solid size, side holding 2 solids' share)``.
+    """Cube side of the grid: ``max(2 x median solid size, side holding 2 solids' share)``, or
+    ``max(4 x median size, side holding 16 solids' share)`` when most solids are spheres.
 
-    Chosen by measurement (``benchmarks/broad_phase.py --sides``): with cells much smaller than
-    a solid every solid is listed, and re-tested, in many cells; with cells much larger a leg
-    tests solids far from it. Between 1 and 2 solid sizes the cost per leg is flat to ±10 %.
+    Chosen by measurement (``benchmarks/broad_phase.py --sides``, ``benchmarks/scaling.py``):
+    with cells much smaller than a solid every solid is listed, and re-tested, in many cells;
+    with cells much larger a leg tests solids far from it.
     """
     lo = arrays.bounds_lo - GRID_PAD_M
     hi = arrays.bounds_hi + GRID_PAD_M
     extent = (hi - lo)[: 3 if dimensions == 3 else 2]
     n = max(n_solids_of(arrays), 1)
-    share = (SOLIDS_PER_CELL * float(np.prod(extent)) / n) ** (1.0 / extent.size)
+    spheres_first = 2 * arrays.spheres.shape[0] > n
+    per_cell = SPHERE_SOLIDS_PER_CELL if spheres_first else SOLIDS_PER_CELL
+    share = (per_cell * float(np.prod(extent)) / n) ** (1.0 / extent.size)
     sizes = _solid_sizes(arrays, dimensions)
     typical = float(np.median(sizes)) if sizes.size else 0.0
-    side = max(SIZES_PER_CELL * typical, share)
+    side = max((SPHERE_SIZES_PER_CELL if spheres_first else SIZES_PER_CELL) * typical, share)
     if arrays.terrain_on > 0.0 and arrays.peaks.shape[0] > 0:
         side = min(side, _level_side(hi - lo, BASE_LEVEL))
     return min(side, float(np.max(extent)))
@@ -108,14 +118,15 @@ def with_broad_phase(arrays: WorldArrays, dimensions: int, level: int | None = N
     flags = _ground_flags(arrays, lo, cell_m, n)
     return arrays._replace(grid_lo=np.ascontiguousarray(lo), grid_cell_m=cell_m, grid_n=n,
                            grid_start=start, grid_solids=solids, grid_ground=flags,
-                           grid_spheres=_sphere_rows(arrays.spheres, solids))
+                           grid_sphere_soa=_sphere_soa(arrays.spheres, solids))
 
 
-def _sphere_rows(spheres: np.ndarray, solids: np.ndarray) -> np.ndarray:
-    rows = np.zeros((solids.shape[0], 4))
+def _sphere_soa(spheres: np.ndarray, solids: np.ndarray) -> np.ndarray:
+    soa = np.zeros((4, solids.shape[0]))
+    soa[3] = np.inf  # cylinders and boxes always pass the first pass, to get their own test
     is_sphere = solids < spheres.shape[0]
-    rows[is_sphere] = spheres[solids[is_sphere]]
-    return rows
+    soa[:, is_sphere] = spheres[solids[is_sphere]].T
+    return soa
 
 
 def _ground_flags(arrays: WorldArrays, lo: np.ndarray, cell_m: np.ndarray, n: np.ndarray) -> np.ndarray:
