@@ -11,6 +11,7 @@ the cache goes to a folder named after a hash of every source file in ``core`` a
 version: any change to any kernel gives a fresh cache. ``NUMBA_CACHE_DIR``, if set, wins.
 """
 
+import contextlib
 import hashlib
 import os
 from pathlib import Path
@@ -50,3 +51,20 @@ def kernel(fn=None, *, parallel: bool = False):
         return njit(parallel=parallel, **_FLAGS)(f)
 
     return wrap(fn) if fn is not None else wrap
+
+
+def thread_count() -> int:
+    """Threads a parallel kernel called from this Python thread would use now."""
+    return numba.get_num_threads()
+
+
+@contextlib.contextmanager
+def threads(n: int):
+    """Run parallel kernels on ``n`` threads inside the block (Numba's setting is per Python
+    thread), and restore the previous count after it."""
+    before = numba.get_num_threads()
+    numba.set_num_threads(n)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)

@@ -6,9 +6,10 @@ import math
 import time
 from dataclasses import replace
 
-import numba
 import numpy as np
 
+from ..core._jit import thread_count
+from ..core._jit import threads as numba_threads
 from ..core.arrays import N_TERMS
 from ..core.cost import batch_terms
 from ..core.encoding import line_points
@@ -29,13 +30,9 @@ def plan(problem: PlanningProblem, algorithm: str, *, seed: int, iterations: int
     threads. ``threads`` None picks one thread or Numba's current count (``threads_for``)."""
     planner = make_planner(algorithm, population=population, n_points=n_points)
     rng = np.random.default_rng(seed)
-    before = numba.get_num_threads()
     chosen = threads if threads is not None else threads_for(problem, population, n_points)
-    numba.set_num_threads(chosen)
-    try:
+    with numba_threads(chosen):
         result = planner.solve(problem, Termination(iterations, max_seconds, max_evaluations), rng, progress)
-    finally:
-        numba.set_num_threads(before)
     path = result.path
     if max_leg_m is not None:
         path = split_long_legs(path, max_leg_m)
@@ -47,7 +44,7 @@ def threads_for(problem: PlanningProblem, population: int, n_points: int,
     """1 when scoring one population takes under ``min_call_s`` on one thread, else Numba's
     current thread count. Timed on ``population`` straight paths of ``n_points`` points (the
     best of three calls, after one that loads the kernel)."""
-    available = numba.get_num_threads()
+    available = thread_count()
     if available <= 1 or min_call_s == math.inf:
         return 1
     if min_call_s <= 0.0:
@@ -55,16 +52,13 @@ def threads_for(problem: PlanningProblem, population: int, n_points: int,
     inner = line_points(problem.departure, problem.arrival, n_points)
     paths = np.ascontiguousarray(np.repeat(problem.full_path(inner)[None], population, axis=0))
     out = np.empty((population, N_TERMS))
-    numba.set_num_threads(1)
-    try:
+    with numba_threads(1):
         batch_terms(paths, problem.arrays, problem.params, out)
         best = math.inf
         for _ in range(3):
             started = time.perf_counter()
             batch_terms(paths, problem.arrays, problem.params, out)
             best = min(best, time.perf_counter() - started)
-    finally:
-        numba.set_num_threads(available)
     return 1 if best < min_call_s else available
 
 
