@@ -121,25 +121,38 @@ def segment_terrain_length(p0, p1, peaks, lo, hi, step_m):
     Samples every ``step_m`` along the segment; between two samples the margin is taken as
     linear, so a partly violating interval contributes its interpolated share.
     """
-    dx = p1[0] - p0[0]
-    dy = p1[1] - p0[1]
-    dz = p1[2] - p0[2]
-    length = math.sqrt(dx * dx + dy * dy + dz * dz)
-    n = max(1, int(math.ceil(length / step_m)))
-    ds = length / n
+    dx, dy, dz, length, n, ds = _sampling(p0, p1, step_m)
     m_prev = _band_margin(peaks, p0[0], p0[1], p0[2], lo, hi)
     total = 0.0
     for k in range(1, n + 1):
         t = k / n
         m = _band_margin(peaks, p0[0] + t * dx, p0[1] + t * dy, p0[2] + t * dz, lo, hi)
-        if m_prev < 0.0 and m < 0.0:
-            total += ds
-        elif m_prev < 0.0:
-            total += ds * ((-m_prev) / (m - m_prev))
-        elif m < 0.0:
-            total += ds * ((-m) / (m_prev - m))
+        total += _outside_share(m_prev, m, ds)
         m_prev = m
     return total
+
+
+@kernel
+def _sampling(p0, p1, step_m):
+    """(dx, dy, dz, length, n, ds): the segment cut into n equal intervals of ds <= step_m."""
+    dx = p1[0] - p0[0]
+    dy = p1[1] - p0[1]
+    dz = p1[2] - p0[2]
+    length = math.sqrt(dx * dx + dy * dy + dz * dz)
+    n = max(1, int(math.ceil(length / step_m)))
+    return dx, dy, dz, length, n, length / n
+
+
+@kernel
+def _outside_share(m_prev, m, ds):
+    """Length of an interval of ds out of the band, its margin linear between m_prev and m."""
+    if m_prev < 0.0 and m < 0.0:
+        return ds
+    if m_prev < 0.0:
+        return ds * ((-m_prev) / (m - m_prev))
+    if m < 0.0:
+        return ds * ((-m) / (m_prev - m))
+    return 0.0
 
 
 # The adaptive ground test bounds the slope separately on pieces of at most this length.
@@ -211,12 +224,7 @@ def _pruned_terrain_length(p0, p1, peaks, lo, hi, step_m, slope, stack_i, stack_
     by the same rule, so the sum is the same to the last bit. Legs well inside the band cost a
     handful of samples instead of one per few centimetres over steep ground.
     """
-    dx = p1[0] - p0[0]
-    dy = p1[1] - p0[1]
-    dz = p1[2] - p0[2]
-    length = math.sqrt(dx * dx + dy * dy + dz * dz)
-    n = max(1, int(math.ceil(length / step_m)))
-    ds = length / n
+    dx, dy, dz, length, n, ds = _sampling(p0, p1, step_m)
     if length == 0.0:
         return 0.0
     lip = (abs(dz) + slope * math.sqrt(dx * dx + dy * dy)) / length
@@ -234,12 +242,7 @@ def _pruned_terrain_length(p0, p1, peaks, lo, hi, step_m, slope, stack_i, stack_
         m_prev = stack_m[top, 0]
         m = stack_m[top, 1]
         if j - i == 1:
-            if m_prev < 0.0 and m < 0.0:
-                total += ds
-            elif m_prev < 0.0:
-                total += ds * ((-m_prev) / (m - m_prev))
-            elif m < 0.0:
-                total += ds * ((-m) / (m_prev - m))
+            total += _outside_share(m_prev, m, ds)
             continue
         if 0.5 * (m_prev + m - lip * ((j - i) * ds)) > CERTIFY_TOL_M:
             continue
