@@ -51,6 +51,9 @@ def hit_buffer(world):
     return np.empty(n_solids + CHUNK if world.grid_n[0] > 0 else 0, dtype=np.int64)
 
 
+# The integers the callers hand to _rows_terms are wrapped in np.int64: a bare constant is typed
+# as a literal, and each distinct literal made Numba compile _rows_terms again (three times for
+# `plan`, about 3 s of an empty cache's start-up). Wrapped, every caller shares one signature.
 GROUND_NONE = 0  # no ground test
 GROUND_ALL = 1  # every leg
 GROUND_FLIGHT = 2  # every leg but a vertical take-off or landing (``_is_ground_leg``)
@@ -205,7 +208,8 @@ def segment_collision(p0, p1, world, check_ground):
         leg[0, 0, axis] = p0[axis]
         leg[0, 1, axis] = p1[axis]
     terms = np.empty((1, 5))
-    _rows_terms(leg, 0, 1, world, math.inf, GROUND_ALL if check_ground else GROUND_NONE, terms, 0)
+    mode = np.int64(GROUND_ALL if check_ground else GROUND_NONE)
+    _rows_terms(leg, np.int64(0), np.int64(1), world, math.inf, mode, terms, np.int64(0))
     return terms[0, 1], int(terms[0, 2]), terms[0, 3]
 
 
@@ -220,8 +224,8 @@ def segment_solid_terms(p0, p1, world):
 def path_terms_into(path, world, op_range_m, out):
     """Write the five cost terms of one (K, 3) path into ``out`` (see ``arrays.TERM_*``)."""
     terms = np.empty((1, 5))
-    _rows_terms(np.ascontiguousarray(path).reshape((1, path.shape[0], 3)), 0, 1, world, op_range_m,
-                GROUND_FLIGHT, terms, 0)
+    _rows_terms(np.ascontiguousarray(path).reshape((1, path.shape[0], 3)), np.int64(0), np.int64(1), world, op_range_m,
+                np.int64(GROUND_FLIGHT), terms, np.int64(0))
     for t in range(5):
         out[t] = terms[0, t]
 
@@ -265,7 +269,7 @@ def batch_cost(paths, world, params, out):
         first = blk * n_paths // blocks
         last = (blk + 1) * n_paths // blocks
         terms = np.empty((last - first, 5))
-        _rows_terms(paths, first, last, world, params.op_range_m, GROUND_FLIGHT, terms, first)
+        _rows_terms(paths, first, last, world, params.op_range_m, np.int64(GROUND_FLIGHT), terms, first)
         for p in range(first, last):
             out[p] = fitness(terms[p - first], params)
 
@@ -278,4 +282,4 @@ def batch_terms(paths, world, params, out):
     for blk in prange(blocks):
         first = blk * n_paths // blocks
         last = (blk + 1) * n_paths // blocks
-        _rows_terms(paths, first, last, world, params.op_range_m, GROUND_FLIGHT, out, 0)
+        _rows_terms(paths, first, last, world, params.op_range_m, np.int64(GROUND_FLIGHT), out, np.int64(0))
