@@ -86,7 +86,8 @@ from uavpath_mission.link.pymavlink_transport import PymavlinkTransport
 from uavpath_mission.mission.convert import home_item
 from uavpath_mission.mission.items import Cmd, Firmware, Frame, MissionItem, MissionPlan, deg_to_e7
 from uavpath_mission.sim.faults import CLEAN, FaultProfile, load_profile
-from uavpath_mission.sim.runner import JOIN_S, MockRunner, embedded, free_udp_port
+from uavpath_mission.sim.ports import free_udp_port
+from uavpath_mission.sim.runner import JOIN_S, MockRunner, embedded
 from uavpath_mission.sim.vehicle import MockVehicle
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -2,8 +2,9 @@
 
 import contextlib
 import os
-import socket
 from pathlib import Path
+
+from uavpath_mission.sim.ports import free_udp_port
 
 
 def _shared_fixtures() -> Path:
@@ -31,9 +32,7 @@ def mavsdk_mission_raw():
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.mission_raw import MissionRaw
 
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_udp_port()
     ap = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
     gcs = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     mr = None

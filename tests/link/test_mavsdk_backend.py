@@ -1,7 +1,6 @@
 """The MAVSDK backend against a real MAVSDK vehicle (an AUTOPILOT Mavsdk with MissionRawServer) on 127.0.0.1."""
 
 import math
-import socket
 import threading
 import time
 from dataclasses import astuple, fields, replace
@@ -32,18 +31,13 @@ from uavpath_mission.mission.items import (
     MissionType,
     deg_to_e7,
 )
+from uavpath_mission.sim.ports import free_udp_port
 
 pytest.importorskip("mavsdk")  # the optional extra; our module imports it lazily
 
 HOME = Home(-35.363261, 149.165230, 584.0)
 PATH = np.array([[0, 0, 0], [0, 0, 20], [60, 0, 20], [60, 40, 25], [0, 40, 0]], float)
 TIMEOUT_S = 5.0
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Vehicle:

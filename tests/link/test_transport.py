@@ -2,7 +2,6 @@
 
 import hashlib
 import math
-import socket
 import time
 
 import pytest
@@ -15,6 +14,7 @@ from uavpath_mission.link.machine import Outcome
 from uavpath_mission.link.pymavlink_transport import PymavlinkTransport
 from uavpath_mission.link.signing import signing_key
 from uavpath_mission.mission.items import MissionItem
+from uavpath_mission.sim.ports import free_udp_port
 
 GCS = m.Address(255, 190, 1, 1)
 VEHICLE = m.Address(1, 1, 255, 190)
@@ -102,12 +102,6 @@ def test_signing_key_hex_or_passphrase():
 
 
 # --- pymavlink over loopback UDP -------------------------------------------------------------------
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 @pytest.fixture
 def pair(request):

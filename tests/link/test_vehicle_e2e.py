@@ -35,6 +35,7 @@ from uavpath_mission.link.signing import signing_key
 from uavpath_mission.mission import qgc_plan
 from uavpath_mission.mission.convert import for_firmware
 from uavpath_mission.mission.items import Firmware, MissionItem
+from uavpath_mission.sim.ports import free_udp_port
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 SCENARIOS = sorted(MISSIONS.glob("*.toml"))
@@ -46,12 +47,6 @@ LIST_OF_TYPE = {0: "mission", 1: "fence", 2: "rally"}
 PASSPHRASE = "correct horse battery staple"
 HEX_KEY = "00112233445566778899aabbccddeeff" * 2
 FAST_FAIL = ["--timeout", "0.3", "--retries", "3"]
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass

@@ -55,7 +55,8 @@ from uavpath_mission.sim.faults import (
     fixtures_dirs,
     load_profile,
 )
-from uavpath_mission.sim.runner import MockRunner, embedded, free_udp_port
+from uavpath_mission.sim.ports import free_udp_port
+from uavpath_mission.sim.runner import MockRunner, embedded
 from uavpath_mission.sim.vehicle import MockVehicle
 
 FIXTURE_PLAN = FIXTURES / "qgc" / "simple_square.plan"

@@ -21,7 +21,6 @@ ground station sends nothing before it hears a vehicle, so for it pass ``gcs_lis
 from __future__ import annotations
 
 import re
-import socket
 import threading
 import time
 from collections.abc import Callable
@@ -38,6 +37,7 @@ from ..link.messages import (
     MissionResult,
 )
 from .faults import CLEAN, FaultProfile, FaultyLink
+from .ports import free_udp_port
 
 MAX_WAIT_S = 0.02  # longest single receive: deadlines and delayed copies are never later than this
 JOIN_S = 3.0
@@ -247,12 +247,6 @@ def _took(item: MissionItemInt, out: list[Message]) -> bool:
         if isinstance(m, MissionAck) and m.mission_type == t and m.result == MissionResult.ACCEPTED:
             return True
     return False
-
-
-def free_udp_port(host: str = "127.0.0.1") -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((host, 0))
-        return s.getsockname()[1]
 
 
 def embedded(firmware, home, *, profile: FaultProfile = CLEAN, require_signing: bytes | None = None,
