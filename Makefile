@@ -23,7 +23,7 @@ demo: $(VENV)/.installed
 	$(BIN)/uavpath-mission plan $(DEMO_SCENARIO) --seed 1 --out out/demo --upload sim --fly
 
 test: $(VENV)/.installed-test
-	$(BIN)/python -m pytest
+	HYPOTHESIS_PROFILE=derandomized $(BIN)/python -m pytest
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis

@@ -3,8 +3,17 @@
 pytest runs with ``--import-mode=importlib``, which does not put test folders on ``sys.path``.
 """
 
+import os
 import sys
 from pathlib import Path
+
+from hypothesis import settings
+
+# `make test` (the README's command, and so CI) runs the property tests derandomized: the same
+# examples on every run, so a red run can be reproduced and a green one stays green. Plain
+# `pytest` keeps drawing new examples, which is how new counterexamples are found.
+settings.register_profile("derandomized", derandomize=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 _TESTS = str(Path(__file__).resolve().parents[0])
 if _TESTS not in sys.path:

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from uavpath_mission.core.arrays import CostParams
@@ -16,7 +16,7 @@ from uavpath_mission.safety.validator import (
 )
 from uavpath_mission.world.obstacles import Box, Circle, Cylinder, Rectangle, Sphere
 from uavpath_mission.world.terrain import Peak, Terrain
-from uavpath_mission.world.world import World
+from uavpath_mission.world.world import KERNEL_EXTRA_MARGIN_M, World
 
 LIMITS = PathLimits(safety_margin_m=1.0, min_agl_m=0.0, max_agl_m=100.0, op_range_m=1000.0)
 
@@ -153,8 +153,12 @@ def solids(draw):
 
 @settings(max_examples=300, deadline=None)
 @given(st.lists(point3, min_size=2, max_size=5), solids())
+# 1.016 m from the box: the validator's 1 m kept, the kernel's 1.02 m not (found by Hypothesis).
+@example([(0.0, 0.0, 0.0), (0.0, 34.390625, 0.0)], Box((0.0, 35.40625, 0.0), (1.0, 36.40625, 1.0)))
 def test_validator_and_cost_kernel_agree_on_solid_collisions(points, solid):
-    """Kernel says "no collision" exactly when the validator finds the margin kept (away from tangency)."""
+    """Kernel says "no collision" exactly when the validator finds the margin kept, away from
+    tangency and from the band the kernel adds to the margin (``KERNEL_EXTRA_MARGIN_M``), where
+    the validator accepts what the kernel, on purpose, does not."""
     w = World(3, (0.0, 0.0, 0.0), (50.0, 50.0, 50.0), (solid,), Terrain())
     path = np.array(points, dtype=float)
     report = validate_path(path, w, LIMITS)
@@ -162,8 +166,11 @@ def test_validator_and_cost_kernel_agree_on_solid_collisions(points, solid):
     cost = path_cost(path, arrays, CostParams(1.0, 0.0, 1e9))
     length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
     kernel_clean = cost == pytest.approx(length, abs=1e-9)
-    if abs(report.min_solid_clearance_m - 1.0) > 1e-5:
+    clearance_m = report.min_solid_clearance_m
+    if clearance_m < 1.0 - 1e-5 or clearance_m > 1.0 + KERNEL_EXTRA_MARGIN_M + 1e-5:
         assert kernel_clean == ("solid" not in rules(report))
+    elif kernel_clean:
+        assert "solid" not in rules(report)
 
 
 def test_slope_bound_counts_only_the_ground_inside_the_bounds():
