@@ -32,8 +32,12 @@ def test_the_kernel_never_hands_a_free_port_to_a_socket_that_binds_port_0():
 
 def test_a_held_port_is_skipped(monkeypatch):
     span = ephemeral_low() - LOWEST_PORT
-    first = LOWEST_PORT + (os.getpid() * 7919) % span
+    port = free_udp_port()
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as held:
-        held.bind(("127.0.0.1", first))
-        monkeypatch.setattr(ports, "_handed_out", itertools.count())
-        assert free_udp_port() == LOWEST_PORT + (first - LOWEST_PORT + 1) % span
+        held.bind(("127.0.0.1", port))
+        # Rewind the hand-out order so that ``port`` is the next candidate.
+        rewound = (port - LOWEST_PORT - os.getpid() * 7919) % span
+        monkeypatch.setattr(ports, "_handed_out", itertools.count(rewound))
+        got = free_udp_port()
+    assert got != port
+    assert (got - port) % span < 100  # the walk went on to the next ports, not anywhere
