@@ -37,10 +37,10 @@ the GIL; ours shares the GIL with the mock (a what-if moves the mock to its own 
 
 "Where the time goes" comes from the same runs (wall and CPU clocks of both threads, the
 timestamps of the mission traffic), from one cProfile'd clean upload of ours (both threads), and
-from "what-if" runs that measure the suggested fixes without touching ``src/``: the mock's
-per-item MISSION_CURRENT patched out in this process, the mock in a process of its own, and a
-shorter upload timeout through ``LinkOptions``. ``--raw`` keeps every run in a pickle as it goes;
-``--report-from`` rewrites the report from one.
+from "what-if" runs that measure the suggested fixes without touching ``src/``: the mock in a
+process of its own, and a shorter upload timeout through ``LinkOptions``. (An earlier what-if, the
+mock's per-item MISSION_CURRENT patched out, was adopted in ``sim/vehicle.py``.) ``--raw`` keeps
+every run in a pickle as it goes; ``--report-from`` rewrites the report from one.
 """
 
 from __future__ import annotations
@@ -61,9 +61,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field, replace
-from functools import partial
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -145,55 +143,26 @@ class LocalMock:
         return None if self.runner.error is None else repr(self.runner.error)
 
 
-@contextmanager
-def quiet_mission_current():
-    """What-if: the mock does not announce MISSION_CURRENT for every item of an upload.
-
-    ``MockVehicle._out`` sends MISSION_CURRENT whenever (seq, total, state, mode) changes; during an
-    ArduPilot-flavour upload (itemwise storage) ``total`` grows with every item, so every item's
-    request comes with a MISSION_CURRENT. Patched here (this process only, ``src/`` unchanged): a
-    change of ``total`` alone is not announced while the upload runs, once when it ends."""
-    from uavpath_mission.link.messages import MissionCurrent
-
-    original = MockVehicle._out
-
-    def _out(self, out):
-        if self.server.busy and self._last_current is not None:
-            now = self._current_message()
-            last = self._last_current
-            if (now.seq, now.mission_state, now.mission_mode) == (last[0], last[2], last[3]):
-                return [replace(now, addr=m.addr) if isinstance(m, MissionCurrent) else m for m in out]
-        return original(self, out)
-
-    MockVehicle._out = _out
-    try:
-        yield
-    finally:
-        MockVehicle._out = original
-
-
-def _mock_child(pipe, firmware: str, profile: FaultProfile, capacity: int, quiet: bool) -> None:
-    ctx = quiet_mission_current() if quiet else nullcontext()
-    with ctx:
-        runner, conn = embedded(Firmware(firmware), HOME, profile=profile, gcs_listens=True, capacity=capacity)
-        pipe.send((conn.host, conn.port))
-        while True:
-            cmd, arg = pipe.recv()
-            if cmd == "holds":
-                pipe.send(holds(runner, arg))
-            else:
-                runner.stop()
-                pipe.send(None if runner.error is None else repr(runner.error))
-                return
+def _mock_child(pipe, firmware: str, profile: FaultProfile, capacity: int) -> None:
+    runner, conn = embedded(Firmware(firmware), HOME, profile=profile, gcs_listens=True, capacity=capacity)
+    pipe.send((conn.host, conn.port))
+    while True:
+        cmd, arg = pipe.recv()
+        if cmd == "holds":
+            pipe.send(holds(runner, arg))
+        else:
+            runner.stop()
+            pipe.send(None if runner.error is None else repr(runner.error))
+            return
 
 
 class RemoteMock:
     """What-if: the same mock in a process of its own (no GIL shared with the ground station)."""
 
-    def __init__(self, firmware: Firmware, profile: FaultProfile, capacity: int, quiet: bool = False):
+    def __init__(self, firmware: Firmware, profile: FaultProfile, capacity: int):
         ctx = mp.get_context("spawn")
         self.pipe, child = ctx.Pipe()
-        self.process = ctx.Process(target=_mock_child, args=(child, firmware.value, profile, capacity, quiet),
+        self.process = ctx.Process(target=_mock_child, args=(child, firmware.value, profile, capacity),
                                    daemon=True)
         self.process.start()
         host, port = self.pipe.recv()
@@ -504,10 +473,8 @@ def _find(stats: pstats.Stats, file_part: str, func: str) -> tuple[int, float, f
 # -- what the suggested fixes would gain (src unchanged: the mock patched or moved, options changed) --
 
 CLEAN_WHAT_IF = [
-    ("the mock in this process (as in the table)", LocalMock, False),
-    ("the mock without the per-item MISSION_CURRENT", LocalMock, True),
-    ("the mock in a process of its own", RemoteMock, False),
-    ("own process and without the per-item MISSION_CURRENT", partial(RemoteMock, quiet=True), False),
+    ("the mock in this process (as in the table)", LocalMock),
+    ("the mock in a process of its own", RemoteMock),
 ]
 
 
@@ -523,13 +490,12 @@ def clean_what_if(firmware: Firmware, n: int, repeats: int, capacity: int,
                   log: Callable[[str], None]) -> list[dict]:
     rows = []
     plan = build_plan(firmware, n)
-    for label, mock, quiet in CLEAN_WHAT_IF:
+    for label, mock in CLEAN_WHAT_IF:
         runs: list[Run] = []
         for r in range(repeats):
             for client in (("ours", "mavsdk") if r % 2 == 0 else ("mavsdk", "ours")):
-                with quiet_mission_current() if quiet else nullcontext():
-                    fn = run_ours if client == "ours" else run_mavsdk
-                    runs.append(fn(plan, CLEAN, r, capacity, mock=mock))
+                fn = run_ours if client == "ours" else run_mavsdk
+                runs.append(fn(plan, CLEAN, r, capacity, mock=mock))
                 log(f"what-if {firmware.value} clean {n} {label}: {client} "
                     f"{fmt_s(runs[-1].upload_s) if runs[-1].upload_ok else 'FAILED ' + runs[-1].error[:100]}")
         rows.append({"firmware": firmware.value, "profile": "clean", "items": n, "variant": label,
@@ -715,22 +681,12 @@ def findings(args, runs: list[Run], summaries: dict, prof: dict | None, whatif: 
         if rs:
             cur = med([r.up.get("received", {}).get("MissionCurrent", 0) for r in rs]) / big
             if cur > 0.5:
-                row = next((x for x in whatif if x["firmware"] == fw and x["profile"] == "clean"
-                            and "without the per-item" in x["variant"] and "own process" not in x["variant"]), None)
-                base = next((x for x in whatif if x["firmware"] == fw and x["profile"] == "clean"
-                             and "as in the table" in x["variant"]), None)
-                gain = ""
-                if row and base and row["ours_up"] and base["ours_up"]:
-                    gain = (f"; without it (what-if) ours took {fmt_s(row['ours_up'])} instead of "
-                            f"{fmt_s(base['ours_up'])} ({100 * (1 - row['ours_up'] / base['ours_up']):.0f} % less), "
-                            f"MAVSDK {fmt_s(row['mavsdk_up'])} instead of {fmt_s(base['mavsdk_up'])}")
-                out.append(f"{fw}: the mock sends a MISSION_CURRENT with every item request of an upload "
-                           f"({cur:.2f} per item: `MockVehicle._out` announces every change of the stored count, "
-                           "which grows item by item with ArduPilot's itemwise storage), so our ground station "
-                           f"decodes two messages per item instead of one{gain}.")
+                out.append(f"{fw}: the mock sent {cur:.2f} MISSION_CURRENT per item during an upload, so our "
+                           "ground station decoded about two messages per item instead of one (`MockVehicle._out` "
+                           "should announce only changes of the flight's state).")
     for fw in args.firmwares:
         base = next((x for x in whatif if x["firmware"] == fw and "as in the table" in x["variant"]), None)
-        remote = next((x for x in whatif if x["firmware"] == fw and x["variant"] == CLEAN_WHAT_IF[2][0]), None)
+        remote = next((x for x in whatif if x["firmware"] == fw and x["variant"] == CLEAN_WHAT_IF[1][0]), None)
         if base and remote and base["ours_up"] and remote["ours_up"]:
             change = remote["ours_up"] / base["ours_up"] - 1
             verdict = ("did not make ours faster" if change >= -0.05 else f"made ours {-100 * change:.0f} % faster")
@@ -1075,11 +1031,9 @@ def write_results(path: Path, args, runs: list[Run], meta: dict, prof: dict | No
         w("## What the suggested fixes would gain")
         w("")
         w("Measured the same way as above (fresh mock per run, medians, the mock checked), with `src/` unchanged: "
-          "the mock's per-item MISSION_CURRENT patched out in this process (`quiet_mission_current`), the mock "
-          "moved to a process of its own (`RemoteMock`, multiprocessing spawn: nothing shared with the ground "
+          "the mock moved to a process of its own (`RemoteMock`, multiprocessing spawn: nothing shared with the ground "
           "station, as with a real vehicle), or ours with other `Timing` through `LinkOptions` (what `--timeout` "
-          "and `--retries` set). The PX4 flavour sends no per-item MISSION_CURRENT (atomic storage), so its row "
-          "for that patch changes nothing and shows the run-to-run noise.")
+          "and `--retries` set).")
         w("")
         w("| firmware | profile | items | variant | ours upload | MAVSDK upload | ratio | ours upload + verify "
           "| ok ours | ok MAVSDK |")
