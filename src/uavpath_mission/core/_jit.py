@@ -35,7 +35,10 @@ def cache_dir_for(core: Path, numba_version: str) -> Path:
 # whose other cores are taken each parallel region waits for the descheduled thread: measured on a
 # 2-core machine with one core busy elsewhere, the BOA run of fig11 took 2.7 s instead of 0.46 s
 # (benchmarks/results/startup.md). Read by OpenMP when the first parallel kernel starts its threads,
-# i.e. after this line; a value set by the user wins.
+# i.e. after this line; a value set by the user wins. A short spin does not pay either: with
+# GOMP_SPINCOUNT=10000 a 50-path batch at 1000 spheres ran 1.86x faster on 2 threads than on 1
+# on an idle machine (0.60x passive), but 0.22x with one core busy elsewhere (0.95x passive),
+# and default BOA plans of fig11 and fig12 gained nothing (2026-12-13).
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
