@@ -47,11 +47,13 @@ class FakeVehicle:
 
     def __init__(self, *, sysid=1, legacy=False, atomic=False, refuse_at=None, early_ack_after=None,
                  silent=False, refuse_clear=None, command_result=None, ack_commands=True, stored=None,
-                 retry_s=1.0, give_up_s=8.0):
+                 retry_s=1.0, give_up_s=8.0, heartbeat_s=None):
         self.sysid, self.legacy, self.atomic = sysid, legacy, atomic
         self.refuse_at, self.early_ack_after, self.silent = refuse_at, early_ack_after, silent
         self.refuse_clear, self.command_result, self.ack_commands = refuse_clear, command_result, ack_commands
         self.retry_s, self.give_up_s = retry_s, give_up_s
+        # In fake time: a HEARTBEAT every ``heartbeat_s`` from t = 0 (None: none, as before).
+        self.heartbeat_s, self.next_heartbeat_s = heartbeat_s, 0.0 if heartbeat_s else None
         self.store = {0: [], 1: [], 2: []}
         self.store.update({k: list(v) for k, v in (stored or {}).items()})
         self.rx = None  # the upload being received
@@ -60,7 +62,8 @@ class FakeVehicle:
 
     @property
     def deadline_s(self):
-        return self.rx["deadline"] if self.rx else None
+        times = [t for t in (self.rx["deadline"] if self.rx else None, self.next_heartbeat_s) if t is not None]
+        return min(times) if times else None
 
     def _to(self, m):
         return Address(self.sysid, 1, m.addr.src_system, m.addr.src_component)
@@ -138,6 +141,13 @@ class FakeVehicle:
         return [self._request()]
 
     def poll(self, now):
+        beat = []
+        if self.next_heartbeat_s is not None and now >= self.next_heartbeat_s:
+            self.next_heartbeat_s = now + self.heartbeat_s
+            beat = [Heartbeat(Address(self.sysid, 1), 2, 3)]
+        return beat + self._poll_transfer(now)
+
+    def _poll_transfer(self, now):
         rx = self.rx
         if rx is None or now < rx["deadline"]:
             return []

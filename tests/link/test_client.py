@@ -8,11 +8,18 @@ import random
 import pytest
 from fake_vehicle import FakeVehicle, Loopback, make_items
 
-from uavpath_mission.link.client import ClearClient, DownloadClient, SetCurrentClient, UploadClient
+from uavpath_mission.link.client import (
+    LIVE_ITEM_TRY_FACTOR,
+    ClearClient,
+    DownloadClient,
+    SetCurrentClient,
+    UploadClient,
+)
 from uavpath_mission.link.machine import Timing
 from uavpath_mission.link.messages import (
     Address,
     CommandAck,
+    Heartbeat,
     MissionAck,
     MissionCount,
     MissionCurrent,
@@ -205,10 +212,33 @@ def test_download_stops_when_the_vehicle_goes_quiet_and_cancels():
     client.receive(vmsg(MissionItemInt, make_items(3)[0]), 0.2)
     client.receive(vmsg(MissionItemInt, make_items(3)[2]), 0.2)  # out of order: ignored
     assert [m.seq for m in client.poll(0.45)] == [1]
-    client.poll(0.70)
-    (cancel,) = client.poll(0.95)
+    # Silent since 0.2 s: given up at the first timeout after 3 tries and timeout_s + 3 x 0.25 s
+    # of silence, 2.45 s.
+    now, out = 0.45, []
+    while not client.done:
+        now = client.deadline_s
+        out = client.poll(now)
+    assert 2.45 - 1e-9 <= now <= 2.70 + 1e-9
+    (cancel,) = out
     assert isinstance(cancel, MissionAck) and cancel.result == R.OPERATION_CANCELLED
-    assert client.outcome.message == "no answer from the vehicle after 3 tries while waiting for mission item 1 of 3"
+    tries = int(client.outcome.message.split(" after ")[1].split()[0])
+    assert client.outcome.message == f"no answer from the vehicle after {tries} tries while waiting for mission item 1 of 3"
+
+
+def test_download_keeps_asking_a_vehicle_it_still_hears():
+    """A lossy link, not a dead one: the heartbeats come, the item does not. More tries, then a cancel."""
+    timing = Timing(item_timeout_s=0.25, retries=2)
+    client = DownloadClient(timing=timing)
+    client.start(0.0)
+    client.receive(vmsg(MissionCount, 3), 0.1)
+    asked = []
+    while not client.done:
+        now = client.deadline_s
+        client.receive(Heartbeat(Address(*VEH), 2, 3), now - 0.01)
+        asked += [m.seq for m in client.poll(now) if isinstance(m, MissionRequestInt)]
+    assert asked == [0] * (LIVE_ITEM_TRY_FACTOR * 3 - 1)  # the first request came with the COUNT
+    assert client.outcome.message == (f"no answer from the vehicle after {LIVE_ITEM_TRY_FACTOR * 3} tries "
+                                      "while waiting for mission item 0 of 3")
 
 
 def test_download_error_ack_and_other_systems():
@@ -252,6 +282,17 @@ def test_upload_and_download_survive_20_percent_loss(seed):
     assert client.outcome.ok, client.outcome.message
     assert same_list(vehicle.store[0], items)
     back, _ = download(vehicle, lossy(seed + 500, 0.2))
+    assert back.outcome.ok, back.outcome.message
+    assert same_list(back.outcome.items, items)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_long_list_downloads_in_one_go_through_20_percent_loss(seed):
+    """1000 items at 20 % loss each way: with six tries per item one attempt would lose an item with
+    a probability near 0.9 (see ``LIVE_ITEM_TRY_FACTOR``); a vehicle still heard from gets more."""
+    items = make_items(1000)
+    vehicle = FakeVehicle(stored={0: items}, heartbeat_s=1.0)
+    back, _ = download(vehicle, lossy(seed + 900, 0.2))
     assert back.outcome.ok, back.outcome.message
     assert same_list(back.outcome.items, items)
 

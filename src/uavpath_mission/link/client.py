@@ -9,6 +9,7 @@ returns what to send; none raises for what the link or the vehicle does. Protoco
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 from ..mission.items import MissionItem
@@ -39,6 +40,11 @@ _KIND = {0: "mission", 1: "fence", 2: "rally", 255: "mission, fence and rally"}
 MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
                     4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
 MAV_RESULT_IN_PROGRESS = 5
+# A download asks for a missing item up to this many times (retries + 1) as often while the
+# vehicle is still heard from: at 20 % loss each way a request and its item both arrive 64 % of
+# the time, so six tries lose one item of 1000 with a probability of 0.36^6 x 1000 = 0.2 each
+# (a 1000-item verification failed in 2 of 5 runs, benchmarks/upload_speed.py), 24 tries 1e-8.
+LIVE_ITEM_TRY_FACTOR = 4
 
 
 class _Client:
@@ -75,7 +81,7 @@ class _Client:
     def poll(self, now_s: float) -> list[Message]:
         if self.done or self.deadline_s is None or now_s < self.deadline_s:
             return []
-        if self._tries >= self.timing.retries:
+        if self._exhausted(now_s):
             text = (f"no answer from the vehicle after {self._tries + 1} tries "
                     f"while waiting for {self._waiting_for()}")
             return self._give_up(text)
@@ -111,6 +117,10 @@ class _Client:
 
     def _timeout(self) -> float:
         return self.timing.timeout_s
+
+    def _exhausted(self, now_s: float) -> bool:
+        """No more resends: the last try timed out too."""
+        return self._tries >= self.timing.retries
 
     def _resend(self) -> list[Message]:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -207,6 +217,7 @@ class DownloadClient(_Client):
         super().__init__(**kw)
         self._count: int | None = None
         self._items: list[MissionItem] = []
+        self._heard_s = -math.inf  # when the vehicle last sent us anything (heartbeats included)
 
     @property
     def progress(self) -> tuple[int, int]:
@@ -216,11 +227,25 @@ class DownloadClient(_Client):
     def _timeout(self) -> float:
         return self.timing.timeout_s if self._count is None else self.timing.item_timeout_s
 
+    def _exhausted(self, now_s: float) -> bool:
+        """An item is given up after ``retries + 1`` tries if by then the vehicle has said nothing
+        at all for ``timeout_s`` longer (its 1 Hz heartbeat lost twice in a row), else after
+        ``LIVE_ITEM_TRY_FACTOR`` times as many: a vehicle still heard from is on a lossy link, and
+        starting the whole list again would throw away what was received (PX4 answers a request
+        out of sequence with an error, so a new attempt cannot resume where this one stopped)."""
+        t = self.timing
+        if self._count is None or self._tries < t.retries:
+            return self._tries >= t.retries
+        silent_s = now_s - self._heard_s
+        return (silent_s >= t.timeout_s + (t.retries + 1) * t.item_timeout_s
+                or self._tries + 1 >= LIVE_ITEM_TRY_FACTOR * (t.retries + 1))
+
     def _ack(self, result: int) -> MissionAck:
         return MissionAck(self._addr, result, self.mission_type)
 
     def _on(self, m: Message, now_s: float) -> list[Message]:
         mt = self.mission_type
+        self._heard_s = now_s
         if isinstance(m, MissionCount) and m.mission_type == mt and self._count is None:
             self._count = m.count
             if m.count == 0:
