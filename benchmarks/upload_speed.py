@@ -879,6 +879,9 @@ def write_results(path: Path, args, runs: list[Run], meta: dict, prof: dict | No
                 text = (f"- {f}, {p}, ≤ {GOAL_RATIO:g}× MAVSDK: **{'met' if ratio <= GOAL_RATIO else 'NOT met'}**: "
                         f"ratio of the medians {ratio:.2f} at {big} items (of the best runs {best_ratio(s)}; ours "
                         f"{fmt_spread(s['ours_up_all'])}, MAVSDK {fmt_spread(s['mavsdk_up_all'])})")
+            elif s["mavsdk_ok"].endswith("/0") and s["ours_up"] is not None:
+                text = (f"- {f}, {p}, ≤ {GOAL_RATIO:g}× MAVSDK: **not measured** (MAVSDK not run, `--clients`); "
+                        f"ours succeeded in {s['ours_ok']} (median {fmt_s(s['ours_up'])})")
             elif s["mavsdk_up"] is None and s["ours_up"] is not None:
                 text = (f"- {f}, {p}, ≤ {GOAL_RATIO:g}× MAVSDK: **not measurable, MAVSDK failed**: its "
                         f"`upload_mission` failed in every run at {big} items ({s['mavsdk_ok']} succeeded; "
