@@ -40,10 +40,11 @@ _KIND = {0: "mission", 1: "fence", 2: "rally", 255: "mission, fence and rally"}
 MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
                     4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
 MAV_RESULT_IN_PROGRESS = 5
-# A download asks for a missing item up to this many times (retries + 1) as often while the
-# vehicle is still heard from: at 20 % loss each way a request and its item both arrive 64 % of
-# the time, so six tries lose one item of 1000 with a probability of 0.36^6 x 1000 = 0.2 each
-# (a 1000-item verification failed in 2 of 5 runs, benchmarks/upload_speed.py), 24 tries 1e-8.
+# While the vehicle is still heard from, a download asks for a missing item this many times as
+# often as ``retries + 1``. At 20 % loss each way a request and its item both arrive 64 % of the
+# time: with six tries an attempt at 1000 items loses one with a probability near 0.9 (0.36^6 per
+# item; 1000-item verifications failed in 2 and 3 of 5 runs, benchmarks/upload_speed.py), with
+# 24 tries 2e-8.
 LIVE_ITEM_TRY_FACTOR = 4
 
 
