@@ -204,7 +204,7 @@ class UdpVehicle:
         self.vehicle = vehicle if vehicle is not None else FakeVehicle(atomic=autopilot == AUTOPILOT_PX4)
         self.autopilot, self.period_s = autopilot, heartbeat_period_s
         self.transport = PymavlinkTransport.open(parse_connection(connection), signing_key=signing_key,
-                                                 system_id=self.vehicle.sysid, component_id=1)
+                                                 system_id=self.vehicle.sysid, component_id=1, one_peer=True)
         self.received: list = []  # every message the vehicle heard
         self.errors: list[BaseException] = []
         self._stop = threading.Event()

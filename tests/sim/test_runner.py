@@ -565,6 +565,31 @@ def test_a_reboot_power_cycles_a_bare_server_and_the_old_transfer_cannot_be_resu
     assert fault < lost
 
 
+def test_the_mock_streams_to_the_ground_station_it_heard_from_last():
+    """Not to every address it ever heard from (pymavlink's udpin default): a closed ground
+    station's port may be given to another ground station's socket, which would then hear this
+    vehicle too."""
+    from uavpath_mission.link.pymavlink_transport import PymavlinkTransport
+
+    runner, conn = embedded(Firmware.ARDUPILOT, HOME, speed=20.0)  # 20 HEARTBEATs a second
+    first, second = (PymavlinkTransport.open(conn, signing_key=None) for _ in range(2))
+    hello = Heartbeat(Address(255, 190, 0, 0), 6, 8, 0, 0, 4)  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID
+    try:
+        first.send(hello)
+        assert any(isinstance(m, Heartbeat) for m in _heard(first, 0.5))
+        second.send(hello)
+        _heard(first, 0.2)  # what was on its way before the mock heard the second
+        assert _heard(first, 0.5) == [] and any(isinstance(m, Heartbeat) for m in _heard(second, 0.5))
+        first.send(hello)  # the first speaks again: the stream comes back to it
+        _heard(second, 0.2)
+        assert any(isinstance(m, Heartbeat) for m in _heard(first, 0.5)) and _heard(second, 0.5) == []
+    finally:
+        first.close()
+        second.close()
+        runner.stop()
+    assert runner.error is None
+
+
 def test_a_runner_is_a_context_manager_and_starts_once():
     port = free_udp_port()
     with MockRunner(lambda: MockVehicle(firmware=Firmware.PX4, home=HOME),

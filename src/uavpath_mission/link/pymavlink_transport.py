@@ -23,14 +23,21 @@ from .connections import Connection
 class PymavlinkTransport:
     """``send(Message)`` and ``recv(timeout_s) -> Message | None`` over one pymavlink connection."""
 
-    def __init__(self, conn, name: str):
+    def __init__(self, conn, name: str, *, one_peer: bool = False):
         self._conn = conn
         self.name = name
         self.rejected_unsigned = 0  # packets dropped because they were unsigned or badly signed
+        # pymavlink's udpin sends to every address it ever heard from (``clients``, no timeout)
+        self._peers = getattr(conn, "clients", None) if one_peer else None
 
     @classmethod
     def open(cls, conn: Connection, *, signing_key: bytes | None, system_id: int = m.GCS_SYSTEM_ID,
-             component_id: int = m.MAV_COMP_ID_MISSIONPLANNER) -> PymavlinkTransport:
+             component_id: int = m.MAV_COMP_ID_MISSIONPLANNER, one_peer: bool = False) -> PymavlinkTransport:
+        """``one_peer``: on a listening UDP link, send only to the address heard from last, as a
+        vehicle's telemetry port serves one ground station. A vehicle side wants that: with
+        pymavlink's default it keeps sending to a ground station's closed socket, whose port the
+        kernel may give to another ground station's socket, which then hears two vehicles (a
+        flown-track check in CI once failed so, merging two vehicles' telemetry)."""
         name = conn.text or conn.url
         try:
             link = mavutil.mavlink_connection(conn.url, baud=conn.baud or 57600, source_system=system_id,
@@ -48,7 +55,7 @@ class PymavlinkTransport:
                 link.close()
                 raise LinkError(f"connection {name!r}: a signing key has 32 bytes, not {len(signing_key)}")
             link.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=None)
-        return cls(link, name)
+        return cls(link, name, one_peer=one_peer)
 
     def close(self) -> None:
         self._conn.close()
@@ -62,6 +69,8 @@ class PymavlinkTransport:
         end = time.monotonic() + max(0.0, timeout_s)
         while True:
             raw = self._conn.recv_msg()
+            if self._peers is not None and len(self._peers) > 1:
+                self._keep_last_peer()
             if raw is not None:
                 if raw.get_type() == "BAD_DATA":
                     if "signature" in str(getattr(raw, "reason", "")):
@@ -75,6 +84,13 @@ class PymavlinkTransport:
             if left <= 0:
                 return None
             self._conn.select(left)
+
+    def _keep_last_peer(self) -> None:
+        alive = self._conn.clients_last_alive
+        last = max(self._peers, key=lambda addr: alive.get(addr, 0.0))
+        self._peers.intersection_update({last})
+        for addr in [a for a in alive if a != last]:
+            del alive[addr]
 
 
 def _encode(mav, msg: m.Message):

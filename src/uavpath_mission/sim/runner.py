@@ -106,7 +106,7 @@ class MockRunner:
         from ..link.pymavlink_transport import PymavlinkTransport
 
         self.transport = PymavlinkTransport.open(self.conn, signing_key=self.require_signing,
-                                                 system_id=self.system_id, component_id=self.component_id)
+                                                 system_id=self.system_id, component_id=self.component_id, one_peer=True)
         try:
             self.vehicle = self.vehicle_factory()
             if self.profile.nack_item is not None:
