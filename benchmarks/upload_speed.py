@@ -32,13 +32,16 @@ order every repeat. A run counts only if the mock holds exactly the items sent a
 (``MissionItem.same_as`` on ``runner.server.lists``); failures are counted, never timed. The
 mock's capacity is max(700, the largest size): its default of 700 would refuse 1000 items.
 
-Caveat: the mock runs in a thread of this process. MAVSDK's client runs in C++ threads outside
-the GIL; ours shares the GIL with the mock (a what-if moves the mock to its own process).
+Where the mock runs (``--mock``). By default in a spawned process of its own (``RemoteMock``), as a
+vehicle is never inside its ground station: neither client shares anything with it. ``--mock
+thread`` runs it as ``embedded`` does in the tests, a thread of this process (``LocalMock``).
+There MAVSDK's client runs in C++ threads outside the GIL while ours takes turns with the mock for
+it, which costs ours 9-18 % (measured: the clean what-if below times both placements).
 
 "Where the time goes" comes from the same runs (wall and CPU clocks of both threads, the
 timestamps of the mission traffic), from one cProfile'd clean upload of ours (both threads), and
-from "what-if" runs that measure the suggested fixes without touching ``src/``: the mock in a
-process of its own, and a shorter upload timeout through ``LinkOptions``. (An earlier what-if, the
+from "what-if" runs that measure the suggested fixes without touching ``src/``: the mock in the
+other placement, and a shorter upload timeout through ``LinkOptions``. (An earlier what-if, the
 mock's per-item MISSION_CURRENT patched out, was adopted in ``sim/vehicle.py``.) ``--raw`` keeps
 every run in a pickle as it goes; ``--report-from`` rewrites the report from one.
 """
@@ -47,6 +50,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import ctypes
 import datetime as dt
 import importlib.metadata
 import itertools
@@ -57,7 +61,6 @@ import platform
 import pstats
 import statistics
 import sys
-import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -133,7 +136,8 @@ class LocalMock:
 
     def __init__(self, firmware: Firmware, profile: FaultProfile, capacity: int):
         self.runner, self.conn = embedded(firmware, HOME, profile=profile, gcs_listens=True, capacity=capacity)
-        self.thread = self.runner._thread  # read only: for its CPU clock
+        self.cpu_clock = time.pthread_getcpuclockid(self.runner._thread.ident)
+        self.inside = True  # its CPU time is part of this process's
 
     def holds(self, sent: tuple[MissionItem, ...]) -> bool:
         return holds(self.runner, sent)
@@ -156,8 +160,18 @@ def _mock_child(pipe, firmware: str, profile: FaultProfile, capacity: int) -> No
             return
 
 
+def _process_cpu_clock(pid: int) -> int | None:
+    """The CPU-time clock of process ``pid`` (Linux, glibc), for ``time.clock_gettime``."""
+    try:
+        clock = ctypes.c_int()
+        libc = ctypes.CDLL(None)
+        return clock.value if libc.clock_getcpuclockid(pid, ctypes.byref(clock)) == 0 else None
+    except (OSError, AttributeError):
+        return None
+
+
 class RemoteMock:
-    """What-if: the same mock in a process of its own (no GIL shared with the ground station)."""
+    """The same mock in a process of its own (no GIL shared with the ground station)."""
 
     def __init__(self, firmware: Firmware, profile: FaultProfile, capacity: int):
         ctx = mp.get_context("spawn")
@@ -167,7 +181,8 @@ class RemoteMock:
         self.process.start()
         host, port = self.pipe.recv()
         self.conn = parse_connection(f"udpin:{host}:{port}")
-        self.thread = None  # its CPU is not measured
+        self.cpu_clock = _process_cpu_clock(self.process.pid)
+        self.inside = False
 
     def holds(self, sent: tuple[MissionItem, ...]) -> bool:
         self.pipe.send(("holds", sent))
@@ -206,20 +221,23 @@ class Run:
 
 
 class Clocks:
-    """Wall time and CPU time of this thread, of the mock's thread and of the whole process."""
+    """Wall time, and CPU time of this thread, of the mock (its thread or its process) and of the
+    rest of this process."""
 
-    def __init__(self, thread: threading.Thread | None):
-        self._mock = time.pthread_getcpuclockid(thread.ident) if thread is not None else None
+    def __init__(self, mock_clock: int | None, mock_inside: bool):
+        self._mock, self._inside = mock_clock, mock_inside
 
     def snap(self) -> tuple[float, float, float, float]:
+        """(wall, this thread, the mock, this process without the mock)."""
+        wall = time.perf_counter()
         mock = time.clock_gettime(self._mock) if self._mock is not None else 0.0
-        return time.perf_counter(), time.thread_time(), mock, time.process_time()
+        return wall, time.thread_time(), mock, time.process_time() - (mock if self._inside else 0.0)
 
 
 def _cpu(a: tuple, b: tuple) -> dict:
-    """CPU seconds between two snapshots: this thread, the mock's, and the rest of the process."""
-    main, mock, proc = b[1] - a[1], b[2] - a[2], b[3] - a[3]
-    return {"wall": b[0] - a[0], "main": main, "mock": mock, "other": proc - main - mock}
+    """CPU seconds between two snapshots: this thread, the mock's, and the rest of this process."""
+    main, mock, rest = b[1] - a[1], b[2] - a[2], b[3] - a[3]
+    return {"wall": b[0] - a[0], "main": main, "mock": mock, "other": rest - main}
 
 
 class Recorder:
@@ -282,14 +300,14 @@ def _traffic(log, start: float, end: float) -> dict:
 
 
 def run_ours(plan: MissionPlan, profile: FaultProfile, repeat: int, capacity: int, *,
-             mock: Callable = LocalMock, options: LinkOptions | None = None) -> Run:
+             mock: Callable = RemoteMock, options: LinkOptions | None = None) -> Run:
     run = Run("ours", plan.firmware.value, profile.name, len(plan.mission), repeat)
     vehicle = mock(plan.firmware, profile, capacity)
     conn = vehicle.conn
     transport = None
     try:
         transport = PymavlinkTransport.open(conn, signing_key=None)
-        rec = Recorder(transport, Clocks(vehicle.thread))
+        rec = Recorder(transport, Clocks(vehicle.cpu_clock, vehicle.inside))
         marks: list[tuple[float, str]] = []
         failure = ""
         try:
@@ -338,7 +356,7 @@ def _mavsdk_log(level, message, file, line) -> bool:
 
 
 def run_mavsdk(plan: MissionPlan, profile: FaultProfile, repeat: int, capacity: int, *,
-               mock: Callable = LocalMock, verify: bool = True) -> Run:
+               mock: Callable = RemoteMock, verify: bool = True) -> Run:
     from mavsdk import ComponentType, Configuration, Mavsdk, MavsdkError
     from mavsdk.plugins.mission_raw import MissionRaw
 
@@ -359,7 +377,7 @@ def run_mavsdk(plan: MissionPlan, profile: FaultProfile, repeat: int, capacity: 
         mr = MissionRaw(system)
         raw = [to_mavsdk(it) for it in plan.mission]
         log_from = len(MAVSDK_LOG)
-        clocks = Clocks(vehicle.thread)
+        clocks = Clocks(vehicle.cpu_clock, vehicle.inside)
         first = clocks.snap()
         t0 = first[0]
         for attempt in range(1, ATTEMPTS + 1):
@@ -434,7 +452,7 @@ def profile_ours(plan: MissionPlan, capacity: int) -> dict:
                              parse_connection(f"udpout:127.0.0.1:{port}"), profile=CLEAN,
                              clock=lambda: time.monotonic() - t0).start()
     transport = PymavlinkTransport.open(parse_connection(f"udpin:127.0.0.1:{port}"), signing_key=None)
-    rec = Recorder(transport, Clocks(runner._thread))
+    rec = Recorder(transport, Clocks(time.pthread_getcpuclockid(runner._thread.ident), True))
     marks: list[tuple[float, str]] = []
     prof = cProfile.Profile()
     try:
@@ -472,10 +490,8 @@ def _find(stats: pstats.Stats, file_part: str, func: str) -> tuple[int, float, f
 
 # -- what the suggested fixes would gain (src unchanged: the mock patched or moved, options changed) --
 
-CLEAN_WHAT_IF = [
-    ("the mock in this process (as in the table)", LocalMock),
-    ("the mock in a process of its own", RemoteMock),
-]
+MOCKS = {"process": RemoteMock, "thread": LocalMock}
+MOCK_LABELS = {"process": "the mock in a process of its own", "thread": "the mock a thread of this process"}
 
 
 LOSSY_WHAT_IF = [  # (label, options, size: None for --what-if-lossy-items, "max" for the largest size)
@@ -486,11 +502,13 @@ LOSSY_WHAT_IF = [  # (label, options, size: None for --what-if-lossy-items, "max
 ]
 
 
-def clean_what_if(firmware: Firmware, n: int, repeats: int, capacity: int,
+def clean_what_if(firmware: Firmware, n: int, repeats: int, capacity: int, table_mock: str,
                   log: Callable[[str], None]) -> list[dict]:
+    """Both placements of the mock, side by side (the table's one again, then the other)."""
     rows = []
     plan = build_plan(firmware, n)
-    for label, mock in CLEAN_WHAT_IF:
+    for kind in sorted(MOCKS, key=lambda k: k != table_mock):
+        label, mock = MOCK_LABELS[kind] + (" (as in the table)" if kind == table_mock else ""), MOCKS[kind]
         runs: list[Run] = []
         for r in range(repeats):
             for client in (("ours", "mavsdk") if r % 2 == 0 else ("mavsdk", "ours")):
@@ -498,7 +516,7 @@ def clean_what_if(firmware: Firmware, n: int, repeats: int, capacity: int,
                 runs.append(fn(plan, CLEAN, r, capacity, mock=mock))
                 log(f"what-if {firmware.value} clean {n} {label}: {client} "
                     f"{fmt_s(runs[-1].upload_s) if runs[-1].upload_ok else 'FAILED ' + runs[-1].error[:100]}")
-        rows.append({"firmware": firmware.value, "profile": "clean", "items": n, "variant": label,
+        rows.append({"firmware": firmware.value, "profile": "clean", "items": n, "variant": label, "mock": kind,
                      **summarize(runs, firmware.value, "clean", n)})
     return rows
 
@@ -515,15 +533,17 @@ class Job:
     capacity: int
     variant: str = ""  # a lossy what-if's label ("" for the main table)
     options: LinkOptions | None = None
+    mock: str = "process"  # where the mock runs: a key of MOCKS
 
 
 def run_job(job: Job) -> Run:
     plan = build_plan(Firmware(job.firmware), job.size)
     load = float(Path("/proc/loadavg").read_text().split()[0])
+    mock = MOCKS[job.mock]
     if job.client == "ours":
-        run = run_ours(plan, job.profile, job.repeat, job.capacity, options=job.options)
+        run = run_ours(plan, job.profile, job.repeat, job.capacity, mock=mock, options=job.options)
     else:
-        run = run_mavsdk(plan, job.profile, job.repeat, job.capacity)
+        run = run_mavsdk(plan, job.profile, job.repeat, job.capacity, mock=mock)
     run.load, run.variant = load, job.variant
     return run
 
@@ -646,7 +666,7 @@ def findings(args, runs: list[Run], summaries: dict, prof: dict | None, whatif: 
             waits = sum(r.up.get("stalls", 0) for r in ours)
             out.append(f"{fw}, clean, {big} items: the transfer is a ping-pong of one message at a time, bound by "
                        f"CPU on both ends. Per item, ours takes {wall_o:.0f} µs of wall time: {gs_o:.0f} µs of ground "
-                       f"station CPU, {mk_o:.0f} µs of mock CPU, the rest waiting for the other thread or a core; "
+                       f"station CPU, {mk_o:.0f} µs of mock CPU, the rest waiting for the mock or a core; "
                        f"MAVSDK {wall_m:.0f} µs: {gs_m:.0f} µs of C++ CPU and {mk_m:.0f} µs of mock CPU. So "
                        f"the gap is our ground station's CPU ({gs_o - gs_m:.0f} µs per item more) plus the hand-overs. "
                        f"No run waited on a timer: {waits} gaps > {STALL_S:g} s in all {len(ours)} clean uploads, so "
@@ -685,15 +705,16 @@ def findings(args, runs: list[Run], summaries: dict, prof: dict | None, whatif: 
                            "ground station decoded about two messages per item instead of one (`MockVehicle._out` "
                            "should announce only changes of the flight's state).")
     for fw in args.firmwares:
-        base = next((x for x in whatif if x["firmware"] == fw and "as in the table" in x["variant"]), None)
-        remote = next((x for x in whatif if x["firmware"] == fw and x["variant"] == CLEAN_WHAT_IF[1][0]), None)
+        base = next((x for x in whatif if x["firmware"] == fw and x.get("mock") == "thread"), None)
+        remote = next((x for x in whatif if x["firmware"] == fw and x.get("mock") == "process"), None)
         if base and remote and base["ours_up"] and remote["ours_up"]:
             change = remote["ours_up"] / base["ours_up"] - 1
             verdict = ("did not make ours faster" if change >= -0.05 else f"made ours {-100 * change:.0f} % faster")
-            out.append(f"{fw}, clean, {big} items: moving the mock to a process of its own (no GIL shared with our "
-                       f"ground station) {verdict}: ours {fmt_s(remote['ours_up'])} (in-process "
-                       f"{fmt_s(base['ours_up'])}), MAVSDK {fmt_s(remote['mavsdk_up'])} (in-process "
-                       f"{fmt_s(base['mavsdk_up'])}).")
+            out.append(f"{fw}, clean, {big} items: the mock in a process of its own (no GIL shared with our "
+                       f"ground station) rather than a thread of ours {verdict}: ours {fmt_s(remote['ours_up'])} "
+                       f"(in-process {fmt_s(base['ours_up'])}), MAVSDK {fmt_s(remote['mavsdk_up'])} (in-process "
+                       f"{fmt_s(base['mavsdk_up'])}); ours / MAVSDK {fmt_ratio(remote['ours_up'], remote['mavsdk_up'])}"
+                       f" (in-process {fmt_ratio(base['ours_up'], base['mavsdk_up'])}).")
     lossy_names = [p for p in args.profile_names if p != "clean"]
     for fw in args.firmwares:
         for p in lossy_names:
@@ -795,7 +816,8 @@ def write_results(path: Path, args, runs: list[Run], meta: dict, prof: dict | No
       "(ArduPilot: home at seq 0, then TAKEOFF, a lawnmower of WAYPOINTs, RTL; PX4 the same without home). "
       "Every single run uploads to a fresh `sim.runner.embedded` mock (same firmware, same fault profile, empty "
       f"lists; its capacity set to {meta['capacity']} items, the mock's default being 700) over UDP on "
-      f"127.0.0.1, at real-time speed. {args.repeats} repeats; medians over the runs that succeeded.")
+      f"127.0.0.1, at real-time speed, {MOCK_LABELS[getattr(args, 'mock', 'thread')]} (`--mock`). "
+      f"{args.repeats} repeats; medians over the runs that succeeded.")
     w("- **ours**: `link.operations.upload_plan` on a `PymavlinkTransport` with the default `LinkOptions` "
       "(what `uavpath-mission upload` does: 1.5 s timeout, 0.25 s item timeout, 5 retries, up to "
       f"{TRANSFER_ATTEMPTS} attempts per transfer). *upload*: from receiving the vehicle's first HEARTBEAT to "
@@ -820,10 +842,17 @@ def write_results(path: Path, args, runs: list[Run], meta: dict, prof: dict | No
     w("- A run counts only if afterwards the mock holds exactly the items sent (`MissionItem.same_as` on its "
       "stored list). A run whose client reports a failure, or reports success without the items on the mock, "
       "counts as a failure and is not timed. *ok* = successful runs / runs.")
-    w("- Caveat: the mock is a Python thread in the benchmark's process. MAVSDK's transfer runs in C++ "
-      "threads that do not hold the GIL, while ours takes turns with the mock for the GIL. The what-if "
-      "section measures the mock in a process of its own as well. On this shared 2-core machine the clean "
-      "timings swing with the load other work puts on it (see the min–max and the per-run load).")
+    if getattr(args, "mock", "thread") == "process":
+        w("- The mock runs in a spawned process of its own, as a vehicle is never inside its ground station, so "
+          "neither client shares anything with it. (As a thread of the benchmark's process, `--mock thread`, "
+          "MAVSDK's transfer would run in C++ threads that do not hold the GIL while ours took turns with the "
+          "mock for it; the what-if section times both placements.)")
+    else:
+        w("- Caveat: the mock is a Python thread in the benchmark's process. MAVSDK's transfer runs in C++ "
+          "threads that do not hold the GIL, while ours takes turns with the mock for the GIL. The what-if "
+          "section measures the mock in a process of its own as well.")
+    w("- On this shared 2-core machine the clean timings swing with the load other work puts on it (see the "
+      "min–max and the per-run load).")
     w("")
     w("## Results")
     w("")
@@ -927,9 +956,10 @@ def write_results(path: Path, args, runs: list[Run], meta: dict, prof: dict | No
         w("### Clean link: wall time and CPU time per item")
         w("")
         w("Medians over the clean runs, per item on the wire. *ground station CPU*: the process's CPU time "
-          "minus the mock thread's (ours: the main thread; MAVSDK: its C++ threads); *mock CPU*: the mock "
-          "thread's CPU clock (`pthread_getcpuclockid`); *neither*: wall time minus both, i.e. wake-ups, "
-          "loopback and GIL hand-overs, since the transfer is a strict ping-pong (one message in flight).")
+          "minus the mock's, if the mock is a thread of it (ours: the main thread; MAVSDK: its C++ threads); *mock "
+          "CPU*: the mock thread's CPU clock (`pthread_getcpuclockid`), or its process's (`clock_getcpuclockid`); "
+          "*neither*: wall time minus both, i.e. wake-ups, loopback and GIL hand-overs, since the transfer is a "
+          "strict ping-pong (one message in flight).")
         w("")
         w("| firmware | items | phase | client | wall | ground station CPU | mock CPU | neither |")
         w("|---|---:|---|---|---:|---:|---:|---:|")
@@ -1034,9 +1064,9 @@ def write_results(path: Path, args, runs: list[Run], meta: dict, prof: dict | No
         w("## What the suggested fixes would gain")
         w("")
         w("Measured the same way as above (fresh mock per run, medians, the mock checked), with `src/` unchanged: "
-          "the mock moved to a process of its own (`RemoteMock`, multiprocessing spawn: nothing shared with the ground "
-          "station, as with a real vehicle), or ours with other `Timing` through `LinkOptions` (what `--timeout` "
-          "and `--retries` set).")
+          "the mock in a process of its own (`RemoteMock`, multiprocessing spawn: nothing shared with the ground "
+          "station, as with a real vehicle) and as a thread of the benchmark's process (`LocalMock`), or ours with "
+          "other `Timing` through `LinkOptions` (what `--timeout` and `--retries` set).")
         w("")
         w("| firmware | profile | items | variant | ours upload | MAVSDK upload | ratio | ours upload + verify "
           "| ok ours | ok MAVSDK |")
@@ -1098,6 +1128,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1,
                     help="lossy runs (their time is retry timers, not CPU) this many at once, each in its own "
                          "process; clean runs are always one at a time (default 1)")
+    ap.add_argument("--mock", choices=sorted(MOCKS), default="process",
+                    help="where the mock runs for the tables: a process of its own (default) or a thread of this one")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     ap.add_argument("--raw", type=Path, metavar="PICKLE",
                     help="also keep every run in this pickle, rewritten after each run (a long run's safety net)")
@@ -1140,7 +1172,7 @@ def main(argv: list[str] | None = None) -> int:
         log(_line(run))
         _save(args, runs, meta, None, [])
 
-    main_jobs = [Job(client, fw, replace(profile, seed=profile.seed + r), n, r, capacity)
+    main_jobs = [Job(client, fw, replace(profile, seed=profile.seed + r), n, r, capacity, mock=args.mock)
                  for fw in args.firmwares for profile in profiles for n in args.sizes for r in range(args.repeats)
                  for client in (args.clients if r % 2 == 0 else list(reversed(args.clients)))]
     clean_jobs = [j for j in main_jobs if j.profile.name == "clean"]
@@ -1150,7 +1182,7 @@ def main(argv: list[str] | None = None) -> int:
     lossy = next((p for p in profiles if p.name != "clean"), None)
     if not args.no_what_if and lossy is not None and "ours" in args.clients:
         whatif_jobs = [Job("ours", fw, replace(lossy, seed=lossy.seed + r), _what_if_size(size, args), r, capacity,
-                           label, options)
+                           label, options, args.mock)
                        for fw in args.firmwares for label, options, size in LOSSY_WHAT_IF for r in range(args.repeats)]
     # 1. everything CPU-bound, one run at a time: the clean runs, the cProfile, the clean what-ifs
     run_jobs(clean_jobs, 1, done)
@@ -1161,7 +1193,7 @@ def main(argv: list[str] | None = None) -> int:
     whatif: list[dict] = []
     if not args.no_what_if and set(args.clients) >= {"ours", "mavsdk"}:
         for fw in args.firmwares:
-            whatif += clean_what_if(Firmware(fw), max(args.sizes), args.repeats, capacity, log)
+            whatif += clean_what_if(Firmware(fw), max(args.sizes), args.repeats, capacity, args.mock, log)
     # 2. the lossy runs (timer-bound): --jobs at a time, the longest first
     pending = sorted(lossy_jobs + whatif_jobs, key=lambda j: (-j.size * (4 if j.firmware == "ardupilot" else 1),
                                                               j.variant, j.client))
