@@ -7,6 +7,7 @@ import heapq
 import io
 import itertools
 import json
+import random
 import textwrap
 
 import numpy as np
@@ -16,7 +17,7 @@ from uavpath_mission.cli.main import main
 from uavpath_mission.geo.frames import Home
 from uavpath_mission.link.client import UploadClient
 from uavpath_mission.link.fly import FlyClient
-from uavpath_mission.link.messages import Address, CommandAck, CommandLong
+from uavpath_mission.link.messages import Address, CommandAck, CommandLong, GlobalPositionInt
 from uavpath_mission.mission.build import MissionPolicy, build_mission
 from uavpath_mission.mission.items import Cmd, Firmware
 from uavpath_mission.sim.runner import embedded
@@ -127,6 +128,64 @@ def test_a_lost_ack_to_mission_start_does_not_start_the_mission_twice():
     assert client.reached == nav
     airborne = np.array(v.track)[:, 3] > 0.05
     assert int(np.sum(airborne[1:] & ~airborne[:-1])) == 1 and not airborne[-1]  # one take-off, one landing
+
+
+class Jittery:
+    """The vehicle behind a link that holds each GLOBAL_POSITION_INT back 0-0.6 s and sends a
+    third of them twice: at 5 Hz, positions overtake each other."""
+
+    def __init__(self, inner, seed: int):
+        self.inner, self.rng, self.held, self.n = inner, random.Random(seed), [], itertools.count()
+
+    @property
+    def _boot_s(self):
+        return self.inner._boot_s
+
+    @property
+    def deadline_s(self):
+        return min([self.inner.deadline_s] + ([self.held[0][0]] if self.held else []))
+
+    def start(self, now):
+        return self._pass(self.inner.start(now), now)
+
+    def receive(self, m, now):
+        return self._pass(self.inner.receive(m, now), now)
+
+    def poll(self, now):
+        return self._pass(self.inner.poll(now) if self.inner.deadline_s <= now else [], now)
+
+    def _pass(self, msgs, now):
+        out = [m for m in msgs if not isinstance(m, GlobalPositionInt)]
+        for m in msgs:
+            for _ in range(2 if isinstance(m, GlobalPositionInt) and self.rng.random() < 1 / 3 else 1):
+                if isinstance(m, GlobalPositionInt):
+                    heapq.heappush(self.held, (now + self.rng.uniform(0.0, 0.6), next(self.n), m))
+        while self.held and self.held[0][0] <= now:
+            out.append(heapq.heappop(self.held)[2])
+        return out
+
+
+def test_positions_out_of_order_or_twice_go_into_the_track_by_the_vehicles_clock():
+    class Seeing(FlyClient):
+        seen: list = []
+
+        def receive(self, m, now_s):
+            if isinstance(m, GlobalPositionInt) and self._started and not self.done:
+                self.seen.append(m)
+            return super().receive(m, now_s)
+
+    for firmware in Firmware:
+        v, plan, now = uploaded(firmware)
+        fly = Seeing(time_limit_s=120.0, last_seq_is_total=firmware is Firmware.ARDUPILOT)
+        fly.seen = []
+        out, _ = pump(Jittery(v, seed=7), fly, now)
+        assert out.ok and fly.landed, out.message
+        times = [m.time_boot_ms for m in fly.seen]
+        assert any(b < a for a, b in zip(times, times[1:])) and len(set(times)) < len(times)  # it did happen
+        by_clock = sorted({m.time_boot_ms: m for m in fly.seen}.values(), key=lambda m: m.time_boot_ms)
+        assert [s[1:] for s in fly.samples] == [(m.lat, m.lon, m.alt_mm, m.relative_alt_mm) for m in by_clock]
+        _, off_m, _ = fly_cmd.track_enu(fly.samples, HOME, plan.mission, firmware)
+        assert off_m < 0.05
 
 
 def test_silence_retries_then_gives_up():

@@ -118,6 +118,8 @@ def _on_line(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
     if (a[0], a[1]) == (b[0], b[1]) or (b[0], b[1]) == (c[0], c[1]):
         return False  # keep the exact ends of a vertical leg
     d = c - a
+    if not np.any(d):
+        return False  # out to b and back: b is a turning point
     t = float(np.dot(b - a, d) / np.dot(d, d))
     return 0.0 < t < 1.0 and float(np.linalg.norm(a + t * d - b)) < SAME_POINT_M
 

@@ -4,7 +4,8 @@
 COMPONENT_ARM_DISARM (400); an accepted COMMAND_ACK is followed by MISSION_START (300); both are
 resent (confirmation + 1) on a timeout; a mission seen running (MISSION_CURRENT ACTIVE, an item
 reached) counts as MISSION_START's acceptance, its ACK lost. Once started it records every
-GLOBAL_POSITION_INT and MISSION_ITEM_REACHED and is done, ok, when after having been armed a HEARTBEAT shows the vehicle
+GLOBAL_POSITION_INT (in the order of the vehicle's ``time_boot_ms``: a copy that overtook another
+goes back to its place, a second copy of one is dropped) and MISSION_ITEM_REACHED and is done, ok, when after having been armed a HEARTBEAT shows the vehicle
 disarmed (landed), or MISSION_CURRENT shows the mission COMPLETE (5; it then waits briefly for the
 touchdown's disarm), or it has hovered ``hold_s`` at the last item (a loiter ending never
 completes). A refused command, silence or the caller's time limit end it not ok.
@@ -12,6 +13,7 @@ completes). A refused command, silence or the caller's time limit end it not ok.
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from dataclasses import dataclass
@@ -31,6 +33,9 @@ MISSION_STATE_ACTIVE, MISSION_STATE_COMPLETE = 3, 5
 HOVER_MPS = 0.2  # slower than this is holding position
 DEFAULT_HOLD_S = 3.0
 LAND_GRACE_S = 2.0  # after COMPLETE: how long to wait for a landing's disarm
+# A position this much older than the newest is not a late copy: the vehicle's clock started
+# again (a reboot), and the samples go on in arrival order.
+REORDER_WINDOW_MS = 5000
 
 Sample = tuple[float, int, int, int, int]  # (seconds since start, lat e7, lon e7, alt mm AMSL, relative alt mm)
 
@@ -46,8 +51,9 @@ class FlyClient(_Client):
         self.time_limit_s, self.hold_s = time_limit_s, hold_s
         self.last_seq_is_total = last_seq_is_total  # ArduPilot: MISSION_CURRENT.total leaves home (seq 0) out
         self.samples: list[Sample] = []
+        self._boot_ms: list[int] = []  # the samples' time_boot_ms, since the vehicle's clock last started
+        self._epoch = 0  # where in ``samples`` that clock started
         self.reached: list[int] = []
-        self.reached_at: list[tuple[int, int]] = []  # (seq, how many samples had come before it)
         self.current: tuple[int, int] = (0, 0)  # (MISSION_CURRENT seq, total)
         self.landed = False
         self._command = MAV_CMD_COMPONENT_ARM_DISARM
@@ -107,14 +113,12 @@ class FlyClient(_Client):
             self.deadline_s = None
             return []
         if isinstance(m, GlobalPositionInt):
-            self.samples.append((now_s - self._t0, m.lat, m.lon, m.alt_mm, m.relative_alt_mm))
-            self._hold(m, now_s)
+            if self._record(m, now_s):
+                self._hold(m, now_s)
         elif isinstance(m, MissionItemReached) and self._started_unacked():
             self.reached.append(m.seq)
-            self.reached_at.append((m.seq, len(self.samples)))
         elif isinstance(m, MissionItemReached) and self._flying and (not self.reached or self.reached[-1] != m.seq):
             self.reached.append(m.seq)
-            self.reached_at.append((m.seq, len(self.samples)))
         elif isinstance(m, MissionCurrent):
             self.current = (m.seq, m.total)
             if m.mission_state == MISSION_STATE_ACTIVE:
@@ -142,6 +146,26 @@ class FlyClient(_Client):
         self.deadline_s = None
         return True
 
+    def _record(self, m: GlobalPositionInt, now_s: float) -> bool:
+        """Put the sample in its place by the vehicle's clock; True when it is the newest.
+
+        A link may deliver copies out of order (UDP through a router, delayed radio packets) or
+        twice (redundant links): taken in arrival order, such a sample would send the track back
+        along its leg, and the flown-track check would cut a corner the vehicle flew."""
+        t, sample = m.time_boot_ms, (now_s - self._t0, m.lat, m.lon, m.alt_mm, m.relative_alt_mm)
+        times = self._boot_ms
+        if times and t <= times[-1] and times[-1] - t <= REORDER_WINDOW_MS:
+            k = bisect.bisect_left(times, t)
+            if times[k] != t:
+                times.insert(k, t)
+                self.samples.insert(self._epoch + k, sample)
+            return False
+        if times and t < times[-1]:  # the clock started again
+            self._epoch, times[:] = len(self.samples), []
+        times.append(t)
+        self.samples.append(sample)
+        return True
+
     def _hold(self, m: GlobalPositionInt, now_s: float) -> None:
         seq, total = self.current
         last = seq >= (total if self.last_seq_is_total else total - 1)
@@ -156,7 +180,6 @@ class FlyClient(_Client):
 class FlightReport:
     samples: tuple[Sample, ...]
     reached: tuple[int, ...]  # MISSION_ITEM_REACHED seqs, in arrival order
-    reached_at: tuple[tuple[int, int], ...]  # (seq, samples before it): where the item goes in the track
     items: tuple[MissionItem, ...]  # the mission the vehicle held (downloaded before the flight)
     firmware: Firmware  # the vehicle's flavour (ArduPilot's seq 0 is home, not flown)
     seconds: float
@@ -180,5 +203,5 @@ def fly_mission(transport: Transport, options: LinkOptions, *, time_limit_s: flo
                            on_progress=report)
     if not outcome.ok:
         raise LinkError(f"{name}: flight failed: {outcome.message}")
-    return FlightReport(tuple(client.samples), tuple(client.reached), tuple(client.reached_at), tuple(items),
+    return FlightReport(tuple(client.samples), tuple(client.reached), tuple(items),
                         vehicle.firmware, time.monotonic() - started, client.landed, outcome.message)
