@@ -574,15 +574,21 @@ def test_the_mock_streams_to_the_ground_station_it_heard_from_last():
     runner, conn = embedded(Firmware.ARDUPILOT, HOME, speed=20.0)  # 20 HEARTBEATs a second
     first, second = (PymavlinkTransport.open(conn, signing_key=None) for _ in range(2))
     hello = Heartbeat(Address(255, 190, 0, 0), 6, 8, 0, 0, 4)  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID
+    def takes_over(speaker, other):
+        """``speaker`` speaks; once it is answered, ``other`` hears nothing more."""
+        speaker.send(hello)
+        end = time.monotonic() + 5.0
+        while speaker.recv(max(0.0, end - time.monotonic())) is None:
+            assert time.monotonic() < end, "the mock did not answer"
+        _heard(other, 0.1)  # sent before the mock heard the speaker: already in other's buffer
+        assert _heard(other, 0.5) == []
+        assert any(isinstance(m, Heartbeat) for m in _heard(speaker, 0.5))
+
     try:
         first.send(hello)
         assert any(isinstance(m, Heartbeat) for m in _heard(first, 0.5))
-        second.send(hello)
-        _heard(first, 0.2)  # what was on its way before the mock heard the second
-        assert _heard(first, 0.5) == [] and any(isinstance(m, Heartbeat) for m in _heard(second, 0.5))
-        first.send(hello)  # the first speaks again: the stream comes back to it
-        _heard(second, 0.2)
-        assert any(isinstance(m, Heartbeat) for m in _heard(first, 0.5)) and _heard(second, 0.5) == []
+        takes_over(second, first)
+        takes_over(first, second)  # the first speaks again: the stream comes back to it
     finally:
         first.close()
         second.close()
