@@ -204,6 +204,14 @@ def test_unwritable_targets_are_refused_before_planning(small, tmp_path):
     assert a_file.read_text() == "x"
 
 
+def test_out_writes_all_four_files_or_none(small, tmp_path):
+    out_dir = tmp_path / "out"
+    (out_dir / "small.geojson").mkdir(parents=True)  # the last of the set cannot be written
+    code, _, err = run_cli("plan", str(small), "--out", str(out_dir))
+    assert code == 1 and err == f"error: {out_dir / 'small.geojson'}: Is a directory\n"
+    assert [p.name for p in out_dir.iterdir()] == ["small.geojson"]  # no .plan or .waypoints alone
+
+
 @pytest.mark.parametrize("option", ["--population", "--waypoints", "--iterations"])
 def test_absurd_sizes_are_bad_input_not_a_memory_error(small, option):
     code, _, err = run_cli("plan", str(small), option, "100000000000000")

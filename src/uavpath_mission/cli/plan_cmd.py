@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TextIO
 
 from ..errors import InputError, LinkError, PlanningError
-from ..files import write_atomic
+from ..files import write_atomic_all
 from ..planning.registry import PLANNERS
 from ..scenario.load import (
     MAX_ITERATIONS,
@@ -21,7 +21,7 @@ from ..scenario.load import (
 )
 from .args import check_out_dir, check_plot_target, positive_int
 from .exit_codes import ExitCode
-from .export import add_export_arguments, build_export, export_summary, write_export
+from .export import add_export_arguments, build_export, export_summary
 from .link_cmd import add_link_arguments, upload
 from .progress import ProgressBar
 from .render import plan_summary, summary_table
@@ -123,10 +123,12 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
             cells = decompose(scenario.world, problem.arrays, shape=args.cells, level=args.cells_level)
         files.append(str(plan_figure(args.plot, scenario, result.path, cells)))
     if export is not None and args.out is not None:
+        outputs = [(args.out / f"{scenario.name}{suffix}", text) for suffix, text in export.texts.items()]
         target = args.out / f"{scenario.name}.path.json"
-        files.extend(write_export(export, args.out, scenario.name))
+        files.extend(str(path) for path, _ in outputs)
         files.append(str(target))
-        write_atomic(target, json.dumps(summary, indent=2) + "\n")
+        # One set: a failure leaves none of the four, not a new .plan beside an old .waypoints.
+        write_atomic_all([*outputs, (target, json.dumps(summary, indent=2) + "\n")])
 
     upload_error = None
     if export is not None and args.connect is not None:
