@@ -16,6 +16,9 @@ from uavpath_mission.mission.items import Cmd, Firmware
 MISSIONS = sorted((Path(__file__).parents[2] / "missions").glob("*.toml"))
 COMBOS = [("ardupilot", "relative", "land"), ("ardupilot", "amsl", "rtl"), ("ardupilot", "terrain", "loiter"),
           ("px4", "relative", "rtl"), ("px4", "amsl", "land")]
+# An RTL flies straight home from the goal at its altitude: through the circles (columns) of the
+# 2-D worlds and past a sphere of fig12 (0.62 m, inside the 1 m margin). Only fig11's way home is clear.
+RTL_BLOCKED = {"fig08_circles_2d", "fig09_apf_2d", "fig10_apf_trap_2d", "fig12_terrain_3d"}
 
 
 def run(*argv):
@@ -34,6 +37,10 @@ def test_every_scenario_exports_files_that_independent_parsers_read_back(tmp_pat
                                                                          firmware, frame, end):
     rc, out, err = run("plan", scenario, "--seed", 1, "--iterations", 40, "--out", tmp_path, "--json",
                        "--firmware", firmware, "--frame", frame, "--end", end)
+    if end == "rtl" and scenario.stem in RTL_BLOCKED:
+        assert rc == 2 and out == "" and list(tmp_path.iterdir()) == []
+        assert err.count("\n") == 1 and "route (with --end rtl) is not valid" in err and "obstacles[" in err
+        return
     assert rc == 0, err
     summary = json.loads(out)
     name = scenario.stem
@@ -125,19 +132,30 @@ def test_show_rejects_unknown_files(tmp_path):
     assert rc == 2 and "expected .plan or .waypoints" in err
 
 
-def test_a_path_on_the_ground_needs_a_takeoff_altitude(tmp_path):
-    text = MISSIONS[0].read_text().replace("altitude_m = 10.0", "altitude_m = 0.0")
-    assert "altitude_m = 0.0" in text
+@pytest.mark.parametrize("altitude", ["0.0", "-10.0"])
+def test_a_2d_world_flown_on_or_under_the_ground_is_bad_input(tmp_path, altitude):
+    text = MISSIONS[0].read_text().replace("altitude_m = 10.0", f"altitude_m = {altitude}")
+    assert f"altitude_m = {altitude}" in text
     scenario = tmp_path / "ground.toml"
     scenario.write_text(text)
-    rc, _, err = run("plan", scenario, "--seed", 1, "--iterations", 20, "--out", tmp_path / "a")
-    assert rc == 1 and "never leaves the ground" in err and err.count("\n") == 1
-    rc, out, err = run("plan", scenario, "--seed", 1, "--iterations", 20, "--out", tmp_path / "b",
-                       "--takeoff-alt", "15", "--json")
+    rc, out, err = run("plan", scenario, "--iterations", 5, "--out", tmp_path / "a", "--takeoff-alt", "15")
+    assert rc == 2 and out == "" and err.count("\n") == 1 and f"{scenario}: altitude_m" in err
+    assert not (tmp_path / "a").exists()
+
+
+def test_the_takeoff_altitude_is_flown_and_checked_against_the_world(tmp_path):
+    rc, _, err = run("plan", MISSIONS[0], "--seed", 1, "--iterations", 20, "--out", tmp_path / "a",
+                     "--takeoff-alt", "15")
     assert rc == 0, err
-    plan = qgc_plan.load(tmp_path / "b" / f"{MISSIONS[0].stem}.plan")  # the file keeps its name key
+    plan = qgc_plan.load(tmp_path / "a" / f"{MISSIONS[0].stem}.plan")
     takeoff = next(it for it in plan.mission if it.command == Cmd.NAV_TAKEOFF)
     assert takeoff.z == 15.0
+    # fig12's ceiling is 45 m: a climb to 200 m leaves the world, whatever the planned path.
+    fig12 = next(m for m in MISSIONS if m.stem == "fig12_terrain_3d")
+    rc, out, err = run("plan", fig12, "--seed", 1, "--iterations", 5, "--out", tmp_path / "b", "--takeoff-alt", "200")
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert "route (with --takeoff-alt 200) is not valid" in err and "outside the bounds" in err, err
+    assert not (tmp_path / "b").exists()
 
 
 @pytest.mark.parametrize("option, value", [("--reserve", "1.5"), ("--reserve", "x"), ("--takeoff-alt", "-3"),

@@ -10,13 +10,12 @@ from __future__ import annotations
 import argparse
 import math
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import InputError, PlanningError
-from ..files import write_atomic
+from ..geo.frames import LocalFrame
 from ..mission import geojson, qgc_plan, wpl
 from ..mission.build import (
     ENDINGS,
@@ -28,6 +27,7 @@ from ..mission.build import (
 from ..mission.energy import MissionBudget, check_budget, mission_budget
 from ..mission.fence import fence_conflicts, fence_from_world, fence_items
 from ..mission.items import Firmware, MissionPlan
+from ..mission.route import launch_point, mission_route
 from ..scenario.model import Scenario
 
 
@@ -100,6 +100,7 @@ def build_export(scenario: Scenario, path: np.ndarray, args: argparse.Namespace)
                                 "breach it (export without --fence)")
         circles, polygons = fence_from_world(scenario.world, scenario.home, v.safety_margin_m)
         plan = replace(plan, fence=fence_items(circles, polygons), fence_circles=circles, fence_polygons=polygons)
+    _check_route(plan, scenario, args)
     texts = {".plan": qgc_plan.dumps(plan), ".waypoints": wpl.dumps(plan),
              ".geojson": geojson.dumps(plan, path, scenario.name)}
     # Our readers refuse what a vehicle would refuse: read our own output back before writing it.
@@ -108,13 +109,51 @@ def build_export(scenario: Scenario, path: np.ndarray, args: argparse.Namespace)
     return Export(plan, budget, texts)
 
 
-def write_export(export: Export, out_dir: Path, name: str) -> list[str]:
-    files = []
-    for suffix, text in export.texts.items():
-        target = out_dir / f"{name}{suffix}"
-        write_atomic(target, text)
-        files.append(str(target))
-    return files
+def mission_route_enu(plan: MissionPlan, scenario: Scenario) -> np.ndarray:
+    """(N, 3) ENU corners of the route a vehicle flies with ``plan``'s items, from the start pad.
+
+    Read from the items (``mission.route``, the rules the mock flies by), not from the path they
+    were made of: the take-off altitude, the ending and the builder all show up here. An altitude
+    above terrain (frame 10) gets the scenario's ground under its corner added, as the autopilot
+    follows the terrain; a 2-D world is flown at its one altitude, its climbs being vertical.
+    """
+    frame = LocalFrame(plan.home)
+    pad_e, pad_n, _ = launch_point(plan.mission, frame)
+    world = scenario.world
+    pad = (pad_e, pad_n, float(scenario.start[2]) if world.dimensions == 3 else 0.0)
+    route, known = mission_route(plan.mission, plan.firmware, frame, pad)
+    if world.has_ground and not known.all():
+        ground = np.asarray(world.terrain.height_at(route[:, 0], route[:, 1]), dtype=float)
+        route[~known, 2] += ground[~known]
+    if world.dimensions == 2:
+        route[:, 2] = world.altitude_m
+        keep = np.r_[True, np.any(np.abs(np.diff(route, axis=0)) > 1e-9, axis=1)]
+        route = route[keep]
+    return route
+
+
+def _check_route(plan: MissionPlan, scenario: Scenario, args: argparse.Namespace) -> None:
+    """Refuse a mission whose flown route the independent validator rejects.
+
+    The validator accepted the planned path, but the mission flies more than the path: the
+    climb to ``--takeoff-alt`` and an ``--end rtl`` return home are the options', and a climb to
+    200 m under a 45 m ceiling, or a return through a building, must not be exported. The range
+    and the longest leg are the planned path's (checked above, the range with its reserve).
+    """
+    from ..safety.validator import PathLimits, validate_path  # not at import: `plan --help` stays light
+
+    v = scenario.vehicle
+    limits = PathLimits(v.safety_margin_m, v.min_agl_m, v.max_agl_m, math.inf)
+    report = validate_path(mission_route_enu(plan, scenario), scenario.world, limits)
+    if report.ok:
+        return
+    chosen = [f"--takeoff-alt {args.takeoff_alt:g}"] if args.takeoff_alt is not None else []
+    chosen += [f"--end {args.end}"] if args.end != "land" else []
+    where = f"the mission's route (with {' and '.join(chosen)})" if chosen else "the mission's route"
+    message = f"{scenario.source}: {where} is not valid: {report.first()}"
+    if chosen:  # the options made it so: bad input
+        raise InputError(message)
+    raise PlanningError(message)
 
 
 def export_summary(export: Export, args: argparse.Namespace) -> dict[str, Any]:
