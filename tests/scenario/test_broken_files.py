@@ -209,7 +209,7 @@ def valid_scenarios(draw, dims: int | None = None, min_obstacles: int = 0, min_p
                      "max": [rmin[0] + draw(num(0.5, r_max)), rmin[1] + draw(num(0.5, r_max))]}
             obstacles.append(o)
         if draw(st.booleans()):
-            data["altitude_m"] = draw(num(-50.0, 500.0))
+            data["altitude_m"] = draw(num(0.5, 500.0))  # above home: on or under the ground is an error
         data["bounds"] = {"min": lo, "max": hi}
         data["start"] = [lo[0] + 1.0, lo[1] + 1.0]
         data["goal"] = [hi[0] - 1.0, hi[1] - 1.0]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 from pathlib import Path
 
 import pytest
@@ -252,13 +253,23 @@ def test_2d_world_default_altitude_is_10_m(tmp_path):
     assert s.world.bounds_lo[2] == 10.0 == s.world.bounds_hi[2]
 
 
-def test_2d_negative_altitude_and_integer_coordinates(tmp_path):
+def test_2d_integer_altitude_and_coordinates(tmp_path):
     data = copy.deepcopy(BASE_2D)
-    data["altitude_m"] = -3
+    data["altitude_m"] = 3
     data["start"] = [0, 1]
     s = load_scenario(write(tmp_path, data))
-    assert s.start == (0.0, 1.0, -3.0)
+    assert s.start == (0.0, 1.0, 3.0)
     assert all(isinstance(c, float) for c in s.start)
+
+
+@pytest.mark.parametrize("altitude", [0, -3, -0.5])
+def test_2d_altitude_on_or_under_the_ground_is_refused(tmp_path, altitude):
+    data = copy.deepcopy(BASE_2D)
+    data["altitude_m"] = altitude  # the 2-D ground is flat at home: the mission would fly in it
+    path = write(tmp_path, data)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert str(info.value) == f"{path}: altitude_m: must be > 0 (got {float(altitude)!r})"
 
 
 def test_3d_world_keeps_z(tmp_path):
@@ -568,6 +579,29 @@ def test_directory_instead_of_file(tmp_path):
     msg = str(info.value)
     assert msg.startswith(f"{tmp_path}: cannot read the file"), msg
     assert "directory" in msg.lower()
+
+
+def test_a_fifo_or_a_device_is_refused_without_reading_it(tmp_path):
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)  # opening it would block until a writer came: the test would hang
+    for path in (fifo, Path("/dev/zero")):
+        with pytest.raises(ScenarioError) as info:
+            load_scenario(path)
+        assert str(info.value) == f"{path}: cannot read the file: not a regular file"
+
+
+def test_a_file_over_the_size_limit_is_refused(tmp_path, monkeypatch):
+    import uavpath_mission.scenario.load as load
+
+    path = tmp_path / "big.toml"
+    text = tomli_w.dumps(BASE_2D)
+    path.write_text(text)
+    monkeypatch.setattr(load, "MAX_SCENARIO_BYTES", len(text.encode()))
+    assert load_scenario(path).name == "base2d"  # exactly at the limit: read
+    monkeypatch.setattr(load, "MAX_SCENARIO_BYTES", len(text.encode()) - 1)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert str(info.value).startswith(f"{path}: cannot read the file: larger than")
 
 
 def test_non_utf8_bytes(tmp_path):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import stat
 import tomllib
 from pathlib import Path
 
@@ -27,6 +29,7 @@ OBSTACLE_KEYS = {
 KINDS_BY_DIMENSIONS = {3: ("sphere", "cylinder", "box"), 2: ("circle", "rectangle")}
 DEFAULT_ALTITUDE_2D_M = 10.0
 MAX_PEAK_HEIGHT_M = 20_000.0
+MAX_SCENARIO_BYTES = 16 * 2**20
 MAX_POPULATION = 100_000
 MAX_ITERATIONS = 1_000_000
 MAX_WAYPOINTS = 200
@@ -39,7 +42,18 @@ ON_GROUND_TOLERANCE_M = 1e-3
 def load_scenario(path: str | Path) -> Scenario:
     source = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        # A FIFO would block (even opening it) and a device might never end: only a regular
+        # file is read, and only so much of it (10 000 obstacles take about 1 MB).
+        mode = os.stat(path).st_mode
+        if not stat.S_ISREG(mode):
+            what = "a directory" if stat.S_ISDIR(mode) else "not a regular file"
+            raise ScenarioError(source, "", f"cannot read the file: {what}", has_value=False)
+        with open(path, "rb") as f:
+            data = f.read(MAX_SCENARIO_BYTES + 1)
+        if len(data) > MAX_SCENARIO_BYTES:
+            raise ScenarioError(source, "", f"cannot read the file: larger than {MAX_SCENARIO_BYTES // 2**20} MiB",
+                                has_value=False)
+        text = data.decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         raise ScenarioError(source, "", f"cannot read the file: {reason}", has_value=False) from None
@@ -70,7 +84,8 @@ def parse_scenario(text: str, source: str = "<scenario>", default_name: str = "s
     planner = _planner(top.sub("planner", {}))
 
     if dims == 2:
-        altitude = top.number("altitude_m", DEFAULT_ALTITUDE_2D_M)
+        # Above home: on or under the ground (the 2-D ground is flat at home) nothing can fly.
+        altitude = top.number("altitude_m", DEFAULT_ALTITUDE_2D_M, min=0.0, min_open=True)
     elif top.has("altitude_m"):
         raise top.fail("altitude_m", "only 2-D worlds fly at a fixed altitude", top.table["altitude_m"])
     else:
