@@ -25,7 +25,7 @@ from .export import add_export_arguments, build_export, export_summary
 from .link_cmd import add_link_arguments, upload
 from .progress import ProgressBar
 from .render import plan_summary, summary_table
-from .study import limits_of, problem_of
+from .study import impossible_world, limits_of, problem_of, proven_impossible
 
 
 def add_parser(sub) -> None:
@@ -153,6 +153,9 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         stderr.write(f"error: {scenario.source}: {result.planner} is stuck in a local minimum at ({where})\n")
         return ExitCode.FAILED
     if not report.ok:
+        if proven_impossible(scenario):  # not the planner's failure: no path exists
+            stderr.write(f"error: {impossible_world(scenario)}\n")
+            return ExitCode.BAD_INPUT
         more = f" (and {len(report.violations) - 1} more)" if len(report.violations) > 1 else ""
         stderr.write(f"error: {scenario.source}: no valid path: {report.first()}{more}\n")
         return ExitCode.FAILED

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from ..errors import InputError
+from ..errors import InputError, PlanningError
 from ..safety.validator import PathLimits
 
 if TYPE_CHECKING:
@@ -35,7 +35,30 @@ def reference_of(scenario: Scenario) -> Reference:
     from ..planning.optimum import reference_path_3d, shortest_path_2d  # compare and sweep only, not plan
 
     v = scenario.vehicle
-    if scenario.world.dimensions == 2:
-        return shortest_path_2d(scenario.world, scenario.start, scenario.goal, v.safety_margin_m)
-    band = scenario.world.height_band(v.safety_margin_m, v.min_agl_m, v.max_agl_m)
-    return reference_path_3d(scenario.world, scenario.start, scenario.goal, v.safety_margin_m, band)
+    try:
+        if scenario.world.dimensions == 2:
+            return shortest_path_2d(scenario.world, scenario.start, scenario.goal, v.safety_margin_m)
+        band = scenario.world.height_band(v.safety_margin_m, v.min_agl_m, v.max_agl_m)
+        return reference_path_3d(scenario.world, scenario.start, scenario.goal, v.safety_margin_m, band)
+    except PlanningError:
+        if scenario.world.dimensions == 2:  # the tangent graph is exact: no path exists
+            raise impossible_world(scenario) from None
+        raise PlanningError(f"{scenario.source}: the 3-D reference search (a lattice, not a proof) found no "
+                            "collision-free path from the start to the goal") from None
+
+
+def impossible_world(scenario: Scenario) -> InputError:
+    """The README's "impossible world": bad input, exit 2."""
+    return InputError(f"{scenario.source}: impossible world: no collision-free path joins the start and the goal "
+                      f"(exact 2-D search, obstacles grown by the {scenario.vehicle.safety_margin_m:g} m safety margin)")
+
+
+def proven_impossible(scenario: Scenario) -> bool:
+    """Whether a planner's failure is the world's: only the exact 2-D search can tell."""
+    if scenario.world.dimensions != 2:
+        return False
+    try:
+        reference_of(scenario)
+    except InputError:
+        return True
+    return False
