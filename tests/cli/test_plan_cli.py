@@ -160,6 +160,17 @@ def test_missing_file_is_bad_input_without_traceback(tmp_path):
     assert proc.stderr.strip().count("\n") == 0 and "nope.toml" in proc.stderr
 
 
+@pytest.mark.parametrize("argv, fragment", [
+    (["--cells", "hexagon"], "--cells draws the decomposition on the figure: it needs --plot FILE"),
+    (["--sim-speed", "5"], "--sim-speed sets the mock vehicle's clock: it needs --upload sim"),
+    (["--sim-speed", "5", "--upload", "udpout:127.0.0.1:9"], "--sim-speed sets the mock vehicle's clock: it needs --upload sim"),
+])
+def test_options_that_would_do_nothing_are_refused(small, tmp_path, argv, fragment):
+    code, out, err = run_cli("plan", str(small), "--out", str(tmp_path / "out"), *argv)
+    assert code == 2 and out == "" and err == f"error: {fragment}\n"
+    assert not (tmp_path / "out").exists()
+
+
 def test_written_files_are_readable_by_others(small, tmp_path):
     out_dir = tmp_path / "out"
     assert run_cli("plan", str(small), "--out", str(out_dir))[0] == 0

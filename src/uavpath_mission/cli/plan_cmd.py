@@ -76,6 +76,11 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         raise InputError(f"--cells-level {args.cells_level}: levels are 1 to 4")
     if args.fly and args.connect is None:  # --fly
         raise InputError("--fly needs --upload CONN (the vehicle to fly)")
+    # Options that would silently do nothing are refused, as --fly without --upload is.
+    if args.cells is not None and args.plot is None:
+        raise InputError("--cells draws the decomposition on the figure: it needs --plot FILE")
+    if args.sim_speed != 1.0 and (args.connect is None or args.connect.kind != "sim"):
+        raise InputError("--sim-speed sets the mock vehicle's clock: it needs --upload sim")
     # Imported here, not above, so that ``plan --help`` loads no Numba kernel module.
     from ..planning.run import plan
     from ..safety.validator import validate_path
