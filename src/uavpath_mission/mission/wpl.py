@@ -99,8 +99,11 @@ def _parse_row(fields: list[str], where: str, firmware: Firmware) -> MissionItem
     frame, command = ints[2], ints[3]
     if frame not in SUPPORTED_FRAMES:
         fail(f"unsupported frame {frame} (use 0, 2, 3, 5, 6, 10 or 11)")
-    if command > 65535 or ints[1] > 1 or ints[11] > 1:
-        fail("command must be < 65536, current and autocontinue 0 or 1")
+    if command > 65535:
+        fail(f"command {command} is not a MAV_CMD (0..65535)")
+    for i in (1, 11):
+        if ints[i] > 1:
+            fail(f"{_FIELDS[i]} must be 0 or 1 (got {ints[i]})")
     for i, v in floats.items():
         if math.isnan(v) and i == 10 and frame in GLOBAL_FRAMES:
             fail("altitude is NaN")
