@@ -13,9 +13,9 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-from ..errors import LinkError
+from ..errors import InputError, LinkError
 from ..mission.convert import for_firmware
-from ..mission.items import Firmware, MissionItem, MissionPlan, MissionType
+from ..mission.items import Firmware, MissionItem, MissionPlan, MissionType, count_problem, wire_problem
 from .client import ClearClient, DownloadClient, UploadClient
 from .driver import Transport, run, wait_for_vehicle
 from .machine import Machine, Outcome, Timing
@@ -139,6 +139,7 @@ def upload_plan(transport: Transport, plan: MissionPlan, options: LinkOptions = 
     started = time.monotonic()
     vehicle = find_vehicle(transport, options, name, fallback=plan.firmware)
     plan = for_firmware(plan, vehicle.firmware, name)
+    check_wire(plan, name)
     counts = {}
     for list_name, mission_type in LISTS:
         items = tuple(replace(it, mission_type=mission_type) for it in getattr(plan, list_name))
@@ -165,6 +166,21 @@ def upload_plan(transport: Transport, plan: MissionPlan, options: LinkOptions = 
         if progress is not None:
             progress(f"verified {list_name}", len(items), len(items))
     return UploadReport(vehicle, counts, time.monotonic() - started)
+
+
+def check_wire(plan: MissionPlan, name: str = "the plan") -> None:
+    """InputError naming the list, item and field of anything MAVLink cannot carry; the file
+    readers refuse all of it already, this guards plans built in code and a PX4 plan that grew a
+    home item for ArduPilot, before a transfer half-starts."""
+    for list_name, _ in LISTS:
+        items = getattr(plan, list_name)
+        problem = count_problem(f"the {list_name} list", len(items))
+        if problem:
+            raise InputError(f"{name}: {problem}")
+        for item in items:
+            problem = wire_problem(item)
+            if problem:
+                raise InputError(f"{name}: {list_name} item {item.seq}: {problem}")
 
 
 def _vehicle_gave_up(outcome: Outcome) -> bool:

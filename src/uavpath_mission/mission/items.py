@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import enum
 import math
+import struct
 from dataclasses import dataclass, field
 
 from ..geo.frames import Home
@@ -73,6 +74,62 @@ GLOBAL_FRAMES = frozenset({Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL
 NAN_YAW_COMMANDS = frozenset({Cmd.NAV_WAYPOINT, Cmd.NAV_TAKEOFF, Cmd.NAV_LAND})
 
 MAV_TYPE_QUADROTOR = 2
+
+# MISSION_COUNT.count and MISSION_ITEM_INT.seq are uint16: no list on the wire holds more items.
+MAX_LIST_ITEMS = 65535
+INT32_MIN, INT32_MAX = -2**31, 2**31 - 1
+FLOAT32_MAX = struct.unpack("<f", b"\xff\xff\x7f\x7f")[0]
+# (field, what a file calls it) for the float32 fields of MISSION_ITEM_INT
+FLOAT32_FIELDS = (("param1", "param1"), ("param2", "param2"), ("param3", "param3"), ("param4", "param4"),
+                  ("z", "z (altitude)"))
+
+
+def fits_float32(value: float) -> bool:
+    """Would pymavlink pack ``value`` into a float32 field? (NaN and the infinities do pack.)"""
+    try:
+        struct.pack("<f", value)
+    except OverflowError:  # finite but beyond float32 even after rounding
+        return False
+    return True
+
+
+def float32_problem(name: str, value: float) -> str | None:
+    """Why ``value`` cannot go into the float32 field ``name`` of MISSION_ITEM_INT, or None."""
+    if fits_float32(value):
+        return None
+    return f"{name} {value!r} does not fit MISSION_ITEM_INT's float32 (at most {FLOAT32_MAX:.8g} in magnitude)"
+
+
+def int32_problem(name: str, value: int) -> str | None:
+    if INT32_MIN <= value <= INT32_MAX:
+        return None
+    return f"{name} {value!r} does not fit MISSION_ITEM_INT's int32 ({INT32_MIN}..{INT32_MAX})"
+
+
+def count_problem(what: str, count: int) -> str | None:
+    """Why a list of ``count`` items cannot be sent, or None."""
+    if count <= MAX_LIST_ITEMS:
+        return None
+    return (f"{what} has {count} items on the wire, more than MAVLink can count (MISSION_COUNT is a uint16: "
+            f"at most {MAX_LIST_ITEMS})")
+
+
+def wire_problem(item: MissionItem) -> str | None:
+    """Why ``item`` cannot be packed as MISSION_ITEM_INT (naming the field and value), or None."""
+    for attr, name in FLOAT32_FIELDS:
+        problem = float32_problem(name, getattr(item, attr))
+        if problem:
+            return problem
+    for name in ("x", "y"):
+        problem = int32_problem(name, getattr(item, name))
+        if problem:
+            return problem
+    for name, top in (("seq", MAX_LIST_ITEMS - 1), ("command", 65535), ("frame", 255), ("current", 255),
+                      ("autocontinue", 255), ("mission_type", 255)):
+        value = int(getattr(item, name))
+        if not 0 <= value <= top:
+            return f"{name} {value} does not fit MISSION_ITEM_INT (0..{top})"
+    return None
 
 
 def nan_allowed(firmware: Firmware, command: int, frame: int, index: int) -> bool:

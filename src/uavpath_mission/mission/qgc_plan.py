@@ -33,8 +33,12 @@ from .items import (
     MissionType,
     deg_to_e7,
     e7_to_deg,
+    float32_problem,
     nan_allowed,
 )
+
+# params[k] of a SimpleItem -> its MISSION_ITEM_INT field, for the float32 ones
+_FLOAT32_PARAMS = {0: "param1", 1: "param2", 2: "param3", 3: "param4", 6: "z, the altitude"}
 
 GROUND_STATION = "uavpath-mission"
 SUPPORTED_FRAMES = frozenset({0, 2, 3, 5, 6, 10, 11})
@@ -211,6 +215,9 @@ def _point(src: str, where: str, value, n: int, shape: str) -> list[float]:
 def _home(src: str, m: dict) -> Home:
     v = _take(src, m, "plannedHomePosition", list, "mission")
     lat, lon, alt = _point(src, "mission.plannedHomePosition", v, 3, "[lat, lon, alt AMSL] (3 numbers)")
+    problem = float32_problem("altitude (the z of the home item)", alt)
+    if problem:
+        raise _err(src, "mission.plannedHomePosition", problem)
     return Home(lat, lon, alt)
 
 
@@ -238,6 +245,9 @@ def _simple(src: str, obj: dict, name: str, seq: int, firmware: Firmware) -> Mis
         p.append(math.nan if v is None else _float(v))
         if math.isinf(p[k]):
             raise _err(src, name, f"params[{k}] {_show(v)} is not a finite number")
+        # Checked here, not at upload, so `show` says it too: pymavlink cannot pack it.
+        if k in _FLOAT32_PARAMS and (problem := float32_problem(f"params[{k}] ({_FLOAT32_PARAMS[k]})", p[k])):
+            raise _err(src, name, problem)
     present = [k for k in _ALT_KEYS if k in obj]
     if present and len(present) != len(_ALT_KEYS):
         missing = ", ".join(k for k in _ALT_KEYS if k not in obj)
@@ -300,6 +310,9 @@ def _circle(src: str, raw, where: str) -> FenceCircle:
     radius = _take(src, body, "radius", float, f"{where}.circle")
     if not radius > 0:
         raise _err(src, f"{where}.circle", f"radius must be > 0 m, got {radius!r}")
+    problem = float32_problem("radius (param1 of the fence item)", radius)
+    if problem:
+        raise _err(src, f"{where}.circle", problem)
     return FenceCircle(lat, lon, radius, inclusion)
 
 
@@ -349,6 +362,9 @@ def from_plan_dict(data, source: str) -> MissionPlan:
     rally = []
     for i, raw in enumerate(_take(src, rally_obj, "points", list, "rallyPoints")):
         lat, lon, alt = _point(src, f"rallyPoints.points[{i}]", raw, 3, "[lat, lon, alt] (the altitude is required)")
+        problem = float32_problem("altitude (z)", alt)
+        if problem:
+            raise _err(src, f"rallyPoints.points[{i}]", problem)
         rally.append(MissionItem(i, Frame.GLOBAL_RELATIVE_ALT, Cmd.NAV_RALLY_POINT, x=deg_to_e7(lat),
                                  y=deg_to_e7(lon), z=alt, autocontinue=0, mission_type=MissionType.RALLY))
     return MissionPlan(firmware, home, tuple(mission), fence_items(circles, polygons), tuple(rally),

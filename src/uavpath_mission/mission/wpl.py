@@ -31,13 +31,26 @@ from pathlib import Path
 from ..errors import InputError
 from ..files import write_atomic
 from ..geo.frames import Home
-from .items import GLOBAL_FRAMES, Cmd, Firmware, Frame, MissionItem, MissionPlan, deg_to_e7, e7_to_deg, nan_allowed
+from .items import (
+    GLOBAL_FRAMES,
+    Cmd,
+    Firmware,
+    Frame,
+    MissionItem,
+    MissionPlan,
+    deg_to_e7,
+    e7_to_deg,
+    float32_problem,
+    int32_problem,
+    nan_allowed,
+)
 
 HEADER = "QGC WPL 110"
 SUPPORTED_FRAMES = frozenset({0, 2, 3, 5, 6, 10, 11})
 _INT = re.compile(r"[0-9]+")
 _FIELDS = ("seq", "current", "frame", "command", "param1", "param2", "param3", "param4",
            "latitude", "longitude", "altitude", "autocontinue")
+_FLOAT32 = {4: "param1", 5: "param2", 6: "param3", 7: "param4", 10: "altitude (z)"}  # the float32 wire fields
 
 
 def _num(v: float) -> str:
@@ -113,6 +126,9 @@ def _parse_row(fields: list[str], where: str, firmware: Firmware) -> MissionItem
                  f"{'' if firmware is Firmware.ARDUPILOT else ' and in items without a position'})")
         if math.isinf(v):
             fail(f"{_FIELDS[i]} is infinite")
+        # Checked here, not at upload, so `show` says it too: pymavlink cannot pack it.
+        if i in _FLOAT32 and (problem := float32_problem(_FLOAT32[i], v)):
+            fail(problem)
     lat, lon = floats[8], floats[9]
     if frame in GLOBAL_FRAMES:
         if not -90.0 <= lat <= 90.0:
@@ -122,6 +138,9 @@ def _parse_row(fields: list[str], where: str, firmware: Firmware) -> MissionItem
         x, y = deg_to_e7(lat), deg_to_e7(lon)
     else:
         x, y = round(lat), round(lon)
+        for i, v in ((8, x), (9, y)):
+            if problem := int32_problem(f"{_FIELDS[i]} (x/y of an item without a position)", v):
+                fail(problem)
     return MissionItem(seq=ints[0], frame=frame, command=command, param1=floats[4], param2=floats[5],
                        param3=floats[6], param4=floats[7], x=x, y=y, z=floats[10], current=ints[1],
                        autocontinue=ints[11])
