@@ -163,3 +163,17 @@ def test_the_takeoff_altitude_is_flown_and_checked_against_the_world(tmp_path):
 def test_bad_export_options_are_bad_input(tmp_path, option, value):
     rc, _, err = run("plan", MISSIONS[0], "--iterations", 5, "--out", tmp_path, option, value)
     assert rc == 2 and option in err and err.count("\n") == 1
+
+
+def test_a_leg_limit_that_makes_too_many_items_for_mavlink_names_the_key_and_writes_nothing(tmp_path):
+    text = (Path(__file__).parents[2] / "missions" / "fig08_circles_2d.toml").read_text()
+    assert "max_leg_m" not in text
+    scenario = tmp_path / "tiny_legs.toml"
+    scenario.write_text(text.replace("[vehicle]\n", "[vehicle]\nmax_leg_m = 0.0009\n", 1))
+    out_dir = tmp_path / "out"
+    rc, out, err = run("plan", scenario, "--iterations", 40, "--out", out_dir, "--plot", tmp_path / "p.png")
+    assert rc == 2 and out == "", (rc, err)
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith(f"error: {scenario}: vehicle.max_leg_m: splits the planned path into a mission of "), err
+    assert "uint16" in err and "(got 0.0009)" in err, err
+    assert not out_dir.exists() and not (tmp_path / "p.png").exists()

@@ -204,3 +204,25 @@ def test_acceptance_radius():
     assert acceptance_radius_m(0.0) == 0.1
     with pytest.raises(InputError):
         acceptance_radius_m(-1.0)
+
+
+# -- MAVLink counts a mission's items in a uint16 -------------------------------------------------------
+
+def test_a_leg_limit_that_makes_more_items_than_mavlink_can_count_is_a_typed_error_before_the_split():
+    from uavpath_mission.mission.items import MAX_LIST_ITEMS, MissionTooLongError
+
+    path = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 10.0], [100.0, 0.0, 10.0]])
+    # TAKEOFF at 10 m, then one 100 m leg: [home], TAKEOFF, DO_CHANGE_SPEED, n waypoints, LAND
+    for firmware, fixed in ((Firmware.ARDUPILOT, 4), (Firmware.PX4, 3)):
+        fits = 100.0 / (MAX_LIST_ITEMS - fixed)
+        plan = build_mission(path, HOME, MissionPolicy(firmware=firmware, max_leg_m=fits * (1 + 1e-9)))
+        assert len(plan.mission) == MAX_LIST_ITEMS
+        with pytest.raises(MissionTooLongError) as e:
+            build_mission(path, HOME, MissionPolicy(firmware=firmware, max_leg_m=fits * 0.9999))
+        assert e.value.count > MAX_LIST_ITEMS and e.value.limit == MAX_LIST_ITEMS
+        assert e.value.max_leg_m == pytest.approx(fits * 0.9999)
+        assert e.value.shortest_ok_max_leg_m >= fits and "uint16" in str(e.value)
+    # A leg limit of a nanometre would need 1e11 points: refused before they are made.
+    with pytest.raises(MissionTooLongError) as e:
+        build_mission(path, HOME, MissionPolicy(max_leg_m=1e-9))
+    assert e.value.count > 10**10 and isinstance(e.value, InputError)

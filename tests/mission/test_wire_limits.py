@@ -15,6 +15,7 @@ from uavpath_mission.link import pymavlink_transport  # noqa: F401  (MAVLink 2 b
 from uavpath_mission.mission import qgc_plan, wpl
 from uavpath_mission.mission.items import (
     FLOAT32_MAX,
+    MAX_LIST_ITEMS,
     Firmware,
     MissionItem,
     MissionPlan,
@@ -145,3 +146,40 @@ def test_home_rally_and_fence_values_must_fit_the_wire_too(tmp_path, mutate, whe
     with pytest.raises(InputError) as e:
         qgc_plan.load(path)
     assert str(e.value).startswith(f"{path}: {where}"), str(e.value)
+
+
+# -- uint16 counts ----------------------------------------------------------------------------------------
+
+def _rows(n: int) -> list[str]:
+    return [_with_field(ROW, 0, str(i + 1)) for i in range(n)]
+
+
+def test_a_waypoints_file_of_65535_items_on_the_wire_loads_and_one_more_is_refused(tmp_path):
+    # ArduPilot: the home row is seq 0, so 65534 rows after it make 65535 items on the wire.
+    _, load = _load_wpl(tmp_path, [HOME_ROW] + _rows(MAX_LIST_ITEMS - 1))
+    assert len(load().mission) == MAX_LIST_ITEMS
+    path, load = _load_wpl(tmp_path, [HOME_ROW] + _rows(MAX_LIST_ITEMS))
+    with pytest.raises(InputError) as e:
+        load()
+    msg = str(e.value)
+    # header line 1, home line 2, seq 1 on line 3: seq 65535 (the first that cannot be counted) on 65537
+    assert msg.startswith(f"{path}: line 65537: the mission has 65536 items") and "uint16" in msg, msg
+    # PX4 drops the home row: the same file is 65535 items there
+    assert len(wpl.load(path, Firmware.PX4).mission) == MAX_LIST_ITEMS
+
+
+@pytest.mark.parametrize("firmware, n_ok", [(Firmware.ARDUPILOT, MAX_LIST_ITEMS - 1), (Firmware.PX4, MAX_LIST_ITEMS)])
+def test_a_plan_with_more_items_than_a_uint16_counts_is_refused(tmp_path, firmware, n_ok):
+    d = _plan_dict(firmware)
+    waypoint = d["mission"]["items"][1]
+    for n, verdict in ((n_ok, "ok"), (n_ok + 1, "refused")):
+        d["mission"]["items"] = [dict(waypoint, doJumpId=i + 1) for i in range(n)]
+        path = tmp_path / f"{verdict}.plan"
+        path.write_text(json.dumps(d))
+        if verdict == "ok":
+            assert len(qgc_plan.load(path).mission) == MAX_LIST_ITEMS
+            continue
+        with pytest.raises(InputError) as e:
+            qgc_plan.load(path)
+        msg = str(e.value)
+        assert msg.startswith(f"{path}: mission.items: the mission") and "65536 items" in msg and "uint16" in msg, msg

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError, PlanningError
+from ..errors import InputError, PlanningError, ScenarioError
 from ..geo.frames import LocalFrame
 from ..mission import geojson, qgc_plan, wpl
 from ..mission.build import (
@@ -26,7 +26,7 @@ from ..mission.build import (
 )
 from ..mission.energy import MissionBudget, check_budget, mission_budget
 from ..mission.fence import fence_conflicts, fence_from_world, fence_items
-from ..mission.items import Firmware, MissionPlan
+from ..mission.items import Firmware, MissionPlan, MissionTooLongError
 from ..mission.route import launch_point, mission_route
 from ..scenario.model import Scenario
 
@@ -89,6 +89,14 @@ def build_export(scenario: Scenario, path: np.ndarray, args: argparse.Namespace)
                                 takeoff_alt_m=args.takeoff_alt, end=args.end, reserve=args.reserve,
                                 ground_m=ground)
         plan = build_mission(path, scenario.home, policy, ground)
+    except MissionTooLongError as exc:
+        if exc.max_leg_m is None:  # not the user's key: the planned path itself is too long a mission
+            raise PlanningError(f"{scenario.source}: cannot make a mission of the planned path: {exc}") from None
+        hint = ("" if exc.shortest_ok_max_leg_m is None
+                else f"; {exc.shortest_ok_max_leg_m:.3g} m or more fits this path")
+        raise ScenarioError(scenario.source, "vehicle.max_leg_m",
+                            f"splits the planned path into a mission of {exc.count} items, more than MAVLink can "
+                            f"count (MISSION_COUNT is a uint16: at most {exc.limit}){hint}", exc.max_leg_m) from None
     except InputError as exc:  # the planned path, not the user's input, cannot be flown as a mission
         raise PlanningError(f"{scenario.source}: cannot make a mission of the planned path: {exc}") from None
     check_budget(budget)

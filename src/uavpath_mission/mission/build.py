@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..geo.frames import Home, LocalFrame
-from .items import Cmd, Firmware, Frame, MissionItem, MissionPlan, deg_to_e7
+from .items import MAX_LIST_ITEMS, Cmd, Firmware, Frame, MissionItem, MissionPlan, MissionTooLongError, deg_to_e7
 
 FRAMES = {"relative": Frame.GLOBAL_RELATIVE_ALT, "amsl": Frame.GLOBAL, "terrain": Frame.GLOBAL_TERRAIN_ALT}
 ENDINGS = ("land", "rtl", "loiter")
@@ -139,17 +139,52 @@ def drop_collinear(rows: np.ndarray, terrain: bool = False) -> np.ndarray:
     return rows[keep]
 
 
+def leg_lengths_m(rows: np.ndarray, terrain: bool = False) -> np.ndarray:
+    return np.linalg.norm(np.diff(_geometry(rows, terrain), axis=0), axis=1)
+
+
+def leg_pieces(rows: np.ndarray, max_leg_m: float | None, terrain: bool = False) -> np.ndarray:
+    """How many pieces ``split_legs`` cuts each leg into (1 where it is short enough)."""
+    lengths = leg_lengths_m(rows, terrain)
+    if max_leg_m is None:
+        return np.ones(len(lengths), dtype=np.int64)
+    return np.maximum(1, np.ceil(lengths / max_leg_m - 1e-9)).astype(np.int64)
+
+
 def split_legs(rows: np.ndarray, max_leg_m: float | None, terrain: bool = False) -> np.ndarray:
     """Insert evenly spaced points so no leg is longer than ``max_leg_m`` (interpolating all columns)."""
     if max_leg_m is None or len(rows) < 2:
         return rows
-    geo = _geometry(rows, terrain)
     out = [rows[:1]]
-    for i in range(1, len(rows)):
-        n = max(1, math.ceil(np.linalg.norm(geo[i] - geo[i - 1]) / max_leg_m - 1e-9))
+    for i, n in enumerate(leg_pieces(rows, max_leg_m, terrain), start=1):
         t = np.arange(1, n + 1)[:, None] / n
         out.append(rows[i - 1] + t * (rows[i] - rows[i - 1]))
     return np.vstack(out)
+
+
+# Items besides the waypoints: [ArduPilot home], TAKEOFF, DO_CHANGE_SPEED and the ending.
+def _fixed_items(policy: MissionPolicy) -> int:
+    return 3 + int(policy.firmware is Firmware.ARDUPILOT)
+
+
+def _check_count(legs: np.ndarray, policy: MissionPolicy, terrain: bool) -> None:
+    """MissionTooLongError before the split is made (a tiny ``max_leg_m`` would otherwise
+    allocate the points first): MAVLink counts a mission's items in a uint16."""
+    pieces = leg_pieces(legs, policy.max_leg_m, terrain)
+    fixed = _fixed_items(policy)
+    count = int(pieces.sum()) + fixed
+    if count <= MAX_LIST_ITEMS:
+        return
+    message = (f"the mission would have {count} items, more than MAVLink can count (MISSION_COUNT is a uint16: "
+               f"at most {MAX_LIST_ITEMS})")
+    shortest_ok_m = None
+    if policy.max_leg_m is not None:
+        # ceil(L / m) <= L / m + 1 per leg, so this leg length always fits.
+        room = MAX_LIST_ITEMS - fixed - len(pieces)
+        if room > 0:
+            shortest_ok_m = float(leg_lengths_m(legs, terrain).sum()) / room
+        message += f": max_leg_m {policy.max_leg_m:g} m cuts the path into {int(pieces.sum())} legs"
+    raise MissionTooLongError(message, count, max_leg_m=policy.max_leg_m, shortest_ok_max_leg_m=shortest_ok_m)
 
 
 def build_mission(path_enu, home: Home, policy: MissionPolicy, ground_m=None) -> MissionPlan:
@@ -160,7 +195,9 @@ def build_mission(path_enu, home: Home, policy: MissionPolicy, ground_m=None) ->
         raise InputError("terrain-following altitudes need the ground height under every path point")
     rows = drop_collinear(check_path(path_enu, ground_m), terrain)
     takeoff, waypoints, _ = profile(rows, policy.takeoff_alt_m, policy.end)
-    waypoints = split_legs(np.vstack([takeoff, waypoints]), policy.max_leg_m, terrain)[1:]
+    legs = np.vstack([takeoff, waypoints])
+    _check_count(legs, policy, terrain)
+    waypoints = split_legs(legs, policy.max_leg_m, terrain)[1:]
     goal = rows[-1]
     frame = FRAMES[policy.frame]
     ha = home.alt_amsl_m

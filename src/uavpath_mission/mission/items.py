@@ -14,6 +14,7 @@ import math
 import struct
 from dataclasses import dataclass, field
 
+from ..errors import InputError
 from ..geo.frames import Home
 
 
@@ -82,6 +83,19 @@ FLOAT32_MAX = struct.unpack("<f", b"\xff\xff\x7f\x7f")[0]
 # (field, what a file calls it) for the float32 fields of MISSION_ITEM_INT
 FLOAT32_FIELDS = (("param1", "param1"), ("param2", "param2"), ("param3", "param3"), ("param4", "param4"),
                   ("z", "z (altitude)"))
+
+
+class MissionTooLongError(InputError):
+    """A mission with more items than MAVLink can count: ``count`` items against ``limit``.
+
+    ``max_leg_m`` is the leg limit that split the path (None: none did), and
+    ``shortest_ok_max_leg_m`` a leg limit that is sure to fit (None if none is)."""
+
+    def __init__(self, message: str, count: int, limit: int = MAX_LIST_ITEMS, *,
+                 max_leg_m: float | None = None, shortest_ok_max_leg_m: float | None = None):
+        self.count, self.limit = count, limit
+        self.max_leg_m, self.shortest_ok_max_leg_m = max_leg_m, shortest_ok_max_leg_m
+        super().__init__(message)
 
 
 def fits_float32(value: float) -> bool:

@@ -31,6 +31,7 @@ from .items import (
     MissionItem,
     MissionPlan,
     MissionType,
+    count_problem,
     deg_to_e7,
     e7_to_deg,
     float32_problem,
@@ -367,7 +368,14 @@ def from_plan_dict(data, source: str) -> MissionPlan:
             raise _err(src, f"rallyPoints.points[{i}]", problem)
         rally.append(MissionItem(i, Frame.GLOBAL_RELATIVE_ALT, Cmd.NAV_RALLY_POINT, x=deg_to_e7(lat),
                                  y=deg_to_e7(lon), z=alt, autocontinue=0, mission_type=MissionType.RALLY))
-    return MissionPlan(firmware, home, tuple(mission), fence_items(circles, polygons), tuple(rally),
+    fence_list = fence_items(circles, polygons)
+    home_note = " (with ArduPilot's home item at seq 0)" if firmware is Firmware.ARDUPILOT else ""
+    for where, what, n in (("mission.items", f"the mission{home_note}", len(mission)),
+                           ("geoFence", "the fence", len(fence_list)), ("rallyPoints.points", "the rally list", len(rally))):
+        problem = count_problem(what, n)
+        if problem:
+            raise _err(src, where, problem)
+    return MissionPlan(firmware, home, tuple(mission), fence_list, tuple(rally),
                        fence_circles=circles, fence_polygons=polygons, **extra)
 
 

@@ -33,11 +33,13 @@ from ..files import write_atomic
 from ..geo.frames import Home
 from .items import (
     GLOBAL_FRAMES,
+    MAX_LIST_ITEMS,
     Cmd,
     Firmware,
     Frame,
     MissionItem,
     MissionPlan,
+    count_problem,
     deg_to_e7,
     e7_to_deg,
     float32_problem,
@@ -173,6 +175,13 @@ def loads(text: str, source: str, firmware: Firmware = Firmware.ARDUPILOT, *,
                 raise InputError(f"{where}: line {n}: home row: {e}") from None
             rows = rows[1:]
     items = [it for _, it in rows]
+    row_lines = [n for n, _ in rows]
+    # ArduPilot's list has home at seq 0 (the file's home row or a placeholder), PX4's has none.
+    extra = int(firmware is Firmware.ARDUPILOT)
+    if len(items) + extra > MAX_LIST_ITEMS:
+        first_over = row_lines[MAX_LIST_ITEMS - extra]
+        raise InputError(f"{where}: line {first_over}: "
+                         f"{count_problem('the mission', len(items) + extra)}; this line is the first one over")
     if file_home is not None:
         home = file_home
     elif home is None:
