@@ -6,6 +6,7 @@ One sweep on the command's own local cluster, one on a cluster started here and 
 
 import io
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -228,3 +229,17 @@ def test_an_unreachable_scheduler_fails_in_one_line(monkeypatch, tmp_path):
                              "--scheduler", f"tcp://127.0.0.1:{port}")
     assert code == 1 and out == ""
     assert len(err.strip().splitlines()) == 1 and f"127.0.0.1:{port}" in err
+
+
+def test_an_impossible_world_stops_the_sweep_in_one_line(tmp_path):
+    text = FIG08.read_text()
+    walled = tmp_path / "walled.toml"
+    walled.write_text(text + '\n[[obstacles]]\ntype = "rectangle"\nname = "wall"\nmin = [19.0, -3.0]\nmax = [21.0, 43.0]\n')
+    table = tmp_path / "runs.csv"
+    # A process of its own: the workers' logs go to the real stderr, which must hold one line.
+    proc = subprocess.run([sys.executable, "-m", "uavpath_mission", "sweep", str(walled), "--algorithms", "boa",
+                           "--seeds", "1", "--workers", "1", "--out", str(table)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.startswith(f"error: {walled}: impossible world: ") and proc.stderr.count("\n") == 1, proc.stderr
+    assert not table.exists()

@@ -110,6 +110,9 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         shipped = {name: client.scatter(s) for name, s in scenarios.items()}
         ref_futures = {name: client.submit(reference_of, f) for name, f in shipped.items()}
         futures = [client.submit(run_task, shipped[t.scenario], t) for t in tasks]
+        # Waited for first, while the runs go on: an impossible world stops the sweep before its
+        # runs rather than after them.
+        references = {name: f.result() for name, f in ref_futures.items()}
         best = math.inf
         try:
             for future in distributed.as_completed(futures, loop=client.loop):
@@ -118,7 +121,6 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
                 bar(len(rows), len(tasks), best)
         finally:
             bar.close()
-        references = {name: f.result() for name, f in ref_futures.items()}
     runtime_s = time.perf_counter() - started
 
     rows = [with_gap(r, references[r["scenario"]].length_m) for r in rows]
@@ -164,7 +166,10 @@ def _client(distributed, args: argparse.Namespace, n_tasks: int):
     # One thread per worker process, and Numba's parallel loops on one thread too: the workers
     # are the parallelism. Kernels load from the on-disk cache shared with this process.
     with distributed.LocalCluster(n_workers=n_workers, processes=True, threads_per_worker=1, host="127.0.0.1",
-                                  dashboard_address=None, silence_logs=logging.ERROR,
+                                  # A failed task is reported once, in one line, from its future's
+                                  # result: the workers' "Compute Failed" log would repeat it with a
+                                  # traceback.
+                                  dashboard_address=None, silence_logs=logging.CRITICAL,
                                   env={"NUMBA_NUM_THREADS": "1"}) as cluster, \
             distributed.Client(cluster, set_as_default=False) as client:
         yield client, cluster.scheduler_address
