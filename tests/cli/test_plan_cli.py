@@ -258,45 +258,26 @@ def test_start_and_goal_a_few_metres_apart_far_from_home_are_accepted(tmp_path):
     assert code == 0, err
 
 
-WALLED_2D = """
-name = "walled2d"
-dimensions = 2
-start = [2.0, 2.0]
-goal = [28.0, 28.0]
+FIG08 = Path(__file__).parents[2] / "missions" / "fig08_circles_2d.toml"
 
-[home]
-lat_deg = 47.397742
-lon_deg = 8.545594
-alt_amsl_m = 488.0
 
-[bounds]
-min = [0.0, 0.0]
-max = [30.0, 30.0]
-
-[[obstacles]]
-type = "rectangle"
-name = "wall"
-min = [14.0, -1.0]
-max = [16.0, 31.0]
-
-[planner]
-population = 8
-iterations = 5
-max_waypoints = 3
-"""
+def walled_fig08(top_m: float) -> str:
+    """fig08 with a wall across x = 20 from below the bounds up to ``top_m``."""
+    return FIG08.read_text() + (f'\n[[obstacles]]\ntype = "rectangle"\nname = "wall"\n'
+                                f"min = [19.0, -3.0]\nmax = [21.0, {top_m}]\n")
 
 
 @pytest.mark.parametrize("command", ["plan", "compare"])
 def test_an_impossible_2d_world_is_bad_input_named_as_such(tmp_path, command):
     scenario = tmp_path / "walled2d.toml"
-    scenario.write_text(WALLED_2D)
+    scenario.write_text(walled_fig08(43.0))
     argv = [command, str(scenario)] + (["--out", str(tmp_path / "out")] if command == "plan" else [])
-    code, _, err = run_cli(*argv)
+    code, _, err = run_cli(*argv, "--iterations", "5")
     assert code == 2 and err.count("\n") == 1
     assert err.startswith(f"error: {scenario}: impossible world: no collision-free path joins the start and the goal")
     assert not (tmp_path / "out").exists()
     # With a gap in the wall the same world is possible again: the verdict is the world's.
     gap = tmp_path / "gap.toml"
-    gap.write_text(WALLED_2D.replace("max = [16.0, 31.0]", "max = [16.0, 24.0]"))
-    code, _, err = run_cli(command, str(gap), "--iterations", "40")
+    gap.write_text(walled_fig08(30.0))
+    code, _, err = run_cli(command, str(gap), "--iterations", "10")
     assert code != 2 and "impossible" not in err, err
