@@ -69,3 +69,27 @@ def test_values_beyond_the_wire_are_bad_input_for_show_and_upload(huge_files, ki
     line = one_line(r.err)
     assert r.code == 2 and r.out == "", r
     assert line.startswith(f"error: {path}: {where} 1e+39 does not fit MISSION_ITEM_INT's float32"), line
+
+
+def test_a_second_listening_mock_on_a_taken_port_fails_naming_the_link():
+    from uavpath_mission.link.connections import parse_connection
+    from uavpath_mission.sim.ports import free_udp_port
+    from uavpath_mission.sim.runner import MockRunner
+    from uavpath_mission.sim.vehicle import MockVehicle
+
+    port = free_udp_port()
+    listen = f"udpin:127.0.0.1:{port}"
+    first = MockRunner(lambda: MockVehicle(firmware=Firmware.ARDUPILOT, home=HOME), parse_connection(listen)).start()
+    try:
+        r = cli("sim", "--listen", listen, "--duration", "1")
+        line = one_line(r.err)
+        assert r.code == 1 and r.out == "", r
+        assert line == f"error: cannot open connection {listen!r}: UDP port {port} on 127.0.0.1: another socket " \
+                       "already listens there", line
+        assert first.running  # the first vehicle is untouched
+    finally:
+        first.stop()
+    # once the port is free again, the same command runs for its duration
+    r = cli("sim", "--listen", listen, "--duration", "0.3")
+    assert r.code == 0 and r.out.startswith(f"mock ArduPilot vehicle on {listen}"), r
+

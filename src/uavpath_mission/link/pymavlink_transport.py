@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import errno
 import os
+import socket
 import time
 
 os.environ["MAVLINK20"] = "1"  # before pymavlink is imported: mission_type needs MAVLink 2
@@ -39,6 +41,8 @@ class PymavlinkTransport:
         kernel may give to another ground station's socket, which then hears two vehicles (a
         flown-track check in CI once failed so, merging two vehicles' telemetry)."""
         name = conn.text or conn.url
+        if conn.kind == "udpin":
+            _refuse_taken_udp_port(conn, name)
         try:
             link = mavutil.mavlink_connection(conn.url, baud=conn.baud or 57600, source_system=system_id,
                                               source_component=component_id, dialect="common")
@@ -91,6 +95,21 @@ class PymavlinkTransport:
         self._peers.intersection_update({last})
         for addr in [a for a in alive if a != last]:
             del alive[addr]
+
+
+def _refuse_taken_udp_port(conn: Connection, name: str) -> None:
+    """LinkError if another socket listens on ``conn``'s UDP port.
+
+    pymavlink binds udpin with SO_REUSEADDR, and Linux then lets a second such socket bind the same
+    port: a second mock or ground station started silently, and the kernel handed each datagram to
+    one of the two. A probe without SO_REUSEADDR cannot bind a port that any socket holds.
+    """
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.bind((conn.host, conn.port))
+        except OSError as exc:
+            why = "another socket already listens there" if exc.errno == errno.EADDRINUSE else exc.strerror or exc
+            raise LinkError(f"cannot open connection {name!r}: UDP port {conn.port} on {conn.host}: {why}") from None
 
 
 def _encode(mav, msg: m.Message):
