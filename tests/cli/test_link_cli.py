@@ -93,3 +93,88 @@ def test_a_second_listening_mock_on_a_taken_port_fails_naming_the_link():
     r = cli("sim", "--listen", listen, "--duration", "0.3")
     assert r.code == 0 and r.out.startswith(f"mock ArduPilot vehicle on {listen}"), r
 
+
+# -- download -----------------------------------------------------------------------------------------------
+
+@pytest.fixture
+def with_fence_and_rally(tmp_path) -> Path:
+    d = json.loads(qgc_plan.dumps(_plan()))
+    d["geoFence"]["circles"] = [{"circle": {"center": [-35.3632, 149.1653], "radius": 50.0}, "inclusion": True,
+                                 "version": 1}]
+    d["rallyPoints"]["points"] = [[-35.3630, 149.1650, 30.0], [-35.3631, 149.1651, 25.0]]
+    path = tmp_path / "all_three.plan"
+    path.write_text(json.dumps(d))
+    return path
+
+
+@pytest.fixture
+def mock_vehicle():
+    from uavpath_mission.sim.runner import embedded
+
+    runners = []
+
+    def start(firmware=Firmware.ARDUPILOT):
+        runner, conn = embedded(firmware, HOME)
+        runners.append(runner)
+        return runner, f"udpout:127.0.0.1:{conn.port}"
+    yield start
+    for r in runners:
+        r.stop()
+
+
+@pytest.mark.parametrize("name, words", [("x.txt", "the file must end in .plan or .waypoints"),
+                                         ("x", "the file must end in .plan or .waypoints"),
+                                         ("adir.plan", "is a directory"),
+                                         ("afile/x.plan", "afile is not a directory")])
+def test_a_download_target_we_cannot_write_is_refused_before_connecting(tmp_path, name, words):
+    (tmp_path / "adir.plan").mkdir()
+    (tmp_path / "afile").write_text("")
+    dead = "udpout:127.0.0.1:9"  # nothing answers there: connecting first would take the 5 s heartbeat wait
+    for conn in (dead, "sim"):
+        r = cli("download", "--connect", conn, "-o", tmp_path / name)
+        line = one_line(r.err)
+        assert r.code == 2 and r.out == "", r
+        assert line.startswith(f"error: -o {tmp_path / name}: ") and words in line, line
+        assert "no hardware" not in r.err  # the embedded mock was never started
+
+
+@pytest.mark.parametrize("firmware", [Firmware.ARDUPILOT, Firmware.PX4])
+def test_an_empty_vehicle_downloads_into_a_plan_with_no_home_and_not_into_waypoints(tmp_path, mock_vehicle, firmware):
+    _, conn = mock_vehicle(firmware)
+    target = tmp_path / "empty.plan"
+    r = cli("download", "--connect", conn, "-o", target)
+    assert r.code == 0 and "plannedHomePosition is null" in one_line(r.out), r
+    data = json.loads(target.read_text())
+    assert data["mission"]["plannedHomePosition"] == [None, None, None]  # as QGC writes a home it lacks
+    assert data["mission"]["items"] == [] and data["mission"]["firmwareType"] == firmware.mav_autopilot
+    r = cli("show", target, "--json")
+    assert r.code == 0, r
+    shown = json.loads(r.out)
+    assert shown["home"] is None and shown["mission"] == []
+    assert "home unknown" in cli("show", target).out
+
+    target = tmp_path / "empty.waypoints"
+    r = cli("download", "--connect", conn, "-o", target)
+    line = one_line(r.err)
+    assert r.code == 1 and r.out == "" and not target.exists(), r
+    assert line == (f"error: {conn}: the vehicle holds no mission items, so there is no home to write as row 0: "
+                    f"{target} not written (a .waypoints file starts with the home row; -o FILE.plan keeps what "
+                    "was downloaded)"), line
+
+
+def test_a_px4_download_keeps_its_unknown_home_unknown(tmp_path, with_fence_and_rally, mock_vehicle):
+    _, conn = mock_vehicle(Firmware.PX4)
+    assert cli("upload", with_fence_and_rally, "--connect", conn).code == 0
+    target = tmp_path / "px4.plan"
+    assert cli("download", "--connect", conn, "-o", target).code == 0
+    assert json.loads(target.read_text())["mission"]["plannedHomePosition"] == [None, None, None]
+    back = qgc_plan.load(target)
+    assert not back.home_known and len(back.mission) == 3
+    # it goes back to a PX4 vehicle as it is, but ArduPilot would need a home item: refused, not invented
+    assert cli("upload", target, "--connect", conn).code == 0
+    _, ardupilot = mock_vehicle(Firmware.ARDUPILOT)
+    r = cli("upload", target, "--connect", ardupilot)
+    assert r.code == 2 and "no home position (plannedHomePosition is null)" in one_line(r.err), r
+    r = cli("download", "--connect", conn, "-o", tmp_path / "px4.waypoints")
+    assert r.code == 1 and "px4 keeps home out of its mission, so no home was read" in one_line(r.err), r
+    assert not (tmp_path / "px4.waypoints").exists()

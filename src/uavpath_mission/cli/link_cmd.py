@@ -21,7 +21,7 @@ from ..mission import qgc_plan, wpl
 from ..mission.items import Cmd, FenceCircle, FencePolygon, Firmware, MissionPlan
 from .args import connection_arg, positive_int, signing_key_arg
 from .exit_codes import ExitCode
-from .show_cmd import WAYPOINT_SUFFIXES, read_mission_file
+from .show_cmd import read_mission_file
 from .sim_cmd import embedded_args, is_sim, sim_connection
 
 BACKENDS = ("pymavlink", "mavsdk")
@@ -114,7 +114,7 @@ def upload(plan: MissionPlan, args: argparse.Namespace, stderr: TextIO) -> dict[
     """Upload ``plan`` over ``args.connect`` and verify it; the summary, or LinkError."""
     if args.connect.kind == "sim":  # an embedded mock vehicle instead of a link
         firmware = Firmware(args.link_firmware) if args.link_firmware else plan.firmware
-        with embedded_args(args, stderr, firmware=firmware, home=plan.home) as sim_args:
+        with embedded_args(args, stderr, firmware=firmware, home=plan.home if plan.home_known else None) as sim_args:
             summary = upload(plan, sim_args, stderr)
         return {**summary, "connection": f"{args.connect.text} (embedded mock vehicle, no hardware)",
                 "simulated": True}
@@ -159,13 +159,27 @@ def _report(stdout: TextIO, as_json: bool, summary: dict[str, Any], line: str) -
     stdout.write(json.dumps(summary) + "\n" if as_json else line + "\n")
 
 
+OUTPUT_SUFFIXES = (".plan", ".waypoints")
+
+
+def check_output(path: Path) -> str:
+    """The suffix of a download's ``-o`` file; InputError for one we cannot write, before connecting."""
+    suffix = path.suffix.lower()
+    if suffix not in OUTPUT_SUFFIXES:
+        raise InputError(f"-o {path}: the file must end in .plan or .waypoints")
+    if path.is_dir():
+        raise InputError(f"-o {path}: is a directory; name a file ending in .plan or .waypoints")
+    parent = next((p for p in path.parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise InputError(f"-o {path}: {parent} is not a directory")
+    return suffix
+
+
 def run_download(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
+    suffix = check_output(args.output)
     if args.connect.kind == "sim":
         with embedded_args(args, stderr, firmware=Firmware(args.link_firmware or "ardupilot")) as sim_args:
             return run_download(sim_args, stdout, stderr)
-    suffix = args.output.suffix.lower()
-    if suffix != ".plan" and suffix not in WAYPOINT_SUFFIXES:
-        raise InputError(f"-o {args.output}: the file must end in .plan or .waypoints")
     conn = args.connect
     if args.backend == "mavsdk":
         from ..link.mavsdk_link import download_plan_mavsdk
@@ -184,21 +198,33 @@ def run_download(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> Ex
             transport.close()
         firmware = vehicle.firmware
     plan = _plan_of(lists, firmware)
-    text = qgc_plan.dumps(plan) if suffix == ".plan" else wpl.dumps(plan)
-    write_atomic(args.output, text)
     counts = {k: len(v) for k, v in lists.items()}
-    _report(stdout, args.json, {"connection": conn.text, "firmware": firmware.value, "items": counts,
-                                "file": str(args.output)},
-            f"downloaded {_counts(counts)} from {conn.text} into {args.output}")
+    summary = {"connection": conn.text, "firmware": firmware.value, "items": counts, "file": str(args.output)}
+    if suffix == ".plan":
+        write_atomic(args.output, qgc_plan.dumps(plan))
+        home = "" if plan.home_known else " (no home was read, so plannedHomePosition is null, as QGC writes it)"
+        _report(stdout, args.json, summary, f"downloaded {_counts(counts)} from {conn.text} into {args.output}{home}")
+        return ExitCode.OK
+    # Mission Planner writes row 0 from the home it knows and then the mission; it has no rows for
+    # fence or rally. A file without a true home row would be one our readers (and an upload) refuse,
+    # and one with a made-up home would be a lie, so without a home we write nothing and say why.
+    if not plan.mission or not plan.home_known:
+        why = ("the vehicle holds no mission items, so there is no home to write as row 0"
+               if not plan.mission else f"{firmware.value} keeps home out of its mission, so no home was read")
+        stderr.write(f"error: {conn.text}: {why}: {args.output} not written (a .waypoints file starts with the "
+                     f"home row; -o FILE.plan keeps what was downloaded)\n")
+        return ExitCode.FAILED
+    write_atomic(args.output, wpl.dumps(plan))
+    _report(stdout, args.json, summary, f"downloaded {_counts(counts)} from {conn.text} into {args.output}")
     return ExitCode.OK
 
 
 def _plan_of(lists, firmware: Firmware) -> MissionPlan:
-    """A MissionPlan of downloaded lists; home from ArduPilot's item 0, else unknown (0, 0, 0)."""
+    """A MissionPlan of downloaded lists; home from ArduPilot's item 0, else not known."""
     mission = tuple(lists.get("mission", ()))
-    home = Home(0.0, 0.0, 0.0)
+    home, home_known = qgc_plan.UNKNOWN_HOME, False
     if firmware is Firmware.ARDUPILOT and mission:
-        home = Home(mission[0].lat_deg, mission[0].lon_deg, mission[0].z)
+        home, home_known = Home(mission[0].lat_deg, mission[0].lon_deg, mission[0].z), True
     fence = tuple(lists.get("fence", ()))
     circles, polygons, vertices = [], [], []
     for it in fence:  # the shapes a .plan geoFence stores, back from the vertex and circle items
@@ -211,7 +237,7 @@ def _plan_of(lists, firmware: Firmware) -> MissionPlan:
                 vertices = []
     return MissionPlan(firmware=firmware, home=home, mission=mission, fence=fence,
                        rally=tuple(lists.get("rally", ())), fence_circles=tuple(circles),
-                       fence_polygons=tuple(polygons))
+                       fence_polygons=tuple(polygons), home_known=home_known)
 
 
 def run_clear(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:

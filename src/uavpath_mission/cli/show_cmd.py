@@ -72,7 +72,8 @@ def _rows(items: tuple[MissionItem, ...]) -> list[str]:
 
 def _table(path: Path, plan: MissionPlan) -> str:
     h = plan.home
-    lines = [f"{path}: {plan.firmware.value}, home {h.lat_deg:.7f} {h.lon_deg:.7f} {h.alt_amsl_m:.2f} m AMSL; "
+    home = f"home {h.lat_deg:.7f} {h.lon_deg:.7f} {h.alt_amsl_m:.2f} m AMSL" if plan.home_known else "home unknown"
+    lines = [f"{path}: {plan.firmware.value}, {home}; "
              f"{len(plan.mission)} mission, {len(plan.fence)} fence, {len(plan.rally)} rally items",
              f"{'seq':>4}  {'command':<34} {'frame':<23} {'p1':>7} {'p2':>7} {'p3':>7} {'p4':>7}  "
              f"{'lat':>12} {'lon':>13} {'alt m':>9}"]
@@ -89,6 +90,7 @@ def _as_json(path: Path, plan: MissionPlan) -> dict:
                 "params": [None if math.isnan(p) else p for p in it.params],
                 "x": it.x, "y": it.y, "z": it.z, "autocontinue": it.autocontinue}
     return {"file": str(path), "firmware": plan.firmware.value,
-            "home": {"lat_deg": plan.home.lat_deg, "lon_deg": plan.home.lon_deg, "alt_amsl_m": plan.home.alt_amsl_m},
+            "home": ({"lat_deg": plan.home.lat_deg, "lon_deg": plan.home.lon_deg, "alt_amsl_m": plan.home.alt_amsl_m}
+                     if plan.home_known else None),
             "mission": [item(i) for i in plan.mission], "fence": [item(i) for i in plan.fence],
             "rally": [item(i) for i in plan.rally]}

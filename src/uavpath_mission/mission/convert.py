@@ -30,6 +30,11 @@ def for_firmware(plan: MissionPlan, firmware: Firmware, source: str = "mission")
                 raise InputError(f"{source}: mission item {item.seq}: frame {item.frame} (above terrain) "
                                  "is not supported by PX4; export with --frame relative or amsl")
         items = tuple(replace(it, seq=i, current=int(i == 0)) for i, it in enumerate(body))
+    elif not plan.home_known:
+        if plan.mission:
+            raise InputError(f"{source}: the file has no home position (plannedHomePosition is null), and "
+                             "ArduPilot needs one as mission item 0")
+        items = ()
     else:
         items = (home_item(plan),) + tuple(replace(it, seq=i + 1, current=0) for i, it in enumerate(plan.mission))
     return replace(plan, firmware=firmware, mission=items)

@@ -231,6 +231,10 @@ class MissionPlan:
 
     For ArduPilot ``mission[0]`` is the home placeholder (a WAYPOINT at home, frame GLOBAL) and
     the mission proper starts at seq 1; PX4 has no home item.
+
+    ``home_known`` False: no home was ever read (a download from PX4, which keeps home out of the
+    mission, or from a vehicle with an empty mission); ``home`` is then a placeholder that no
+    writer may put in a file and no converter may turn into a home item.
     """
 
     firmware: Firmware
@@ -244,6 +248,7 @@ class MissionPlan:
     # Fence shapes as the `.plan` geoFence stores them (the fence items are derived from these).
     fence_circles: tuple[FenceCircle, ...] = field(default=())
     fence_polygons: tuple[FencePolygon, ...] = field(default=())
+    home_known: bool = True
 
 
 @dataclass(frozen=True)

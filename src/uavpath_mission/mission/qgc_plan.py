@@ -113,7 +113,9 @@ def to_plan_dict(plan: MissionPlan) -> dict:
             "cruiseSpeed": _num(plan.cruise_speed_mps, "cruiseSpeed"),
             "hoverSpeed": _num(plan.hover_speed_mps, "hoverSpeed"),
             "globalPlanAltitudeMode": 1,
-            "plannedHomePosition": [h.lat_deg, h.lon_deg, h.alt_amsl_m],
+            # QGC saves a home it does not have as its invalid (NaN) coordinate, which Qt's JSON
+            # writes as [null, null, null]; inventing one would put home at (0, 0) for every reader.
+            "plannedHomePosition": [h.lat_deg, h.lon_deg, h.alt_amsl_m] if plan.home_known else [None] * 3,
             "items": mission_items,
         },
         "geoFence": {
@@ -213,8 +215,14 @@ def _point(src: str, where: str, value, n: int, shape: str) -> list[float]:
     return out
 
 
-def _home(src: str, m: dict) -> Home:
+UNKNOWN_HOME = Home(0.0, 0.0, 0.0)  # the placeholder of a plan with home_known False
+
+
+def _home(src: str, m: dict) -> Home | None:
+    """The planned home, or None for [null, null, null] (QGC's way of saying it has none)."""
     v = _take(src, m, "plannedHomePosition", list, "mission")
+    if v == [None, None, None]:
+        return None
     lat, lon, alt = _point(src, "mission.plannedHomePosition", v, 3, "[lat, lon, alt AMSL] (3 numbers)")
     problem = float32_problem("altitude (the z of the home item)", alt)
     if problem:
@@ -347,8 +355,12 @@ def from_plan_dict(data, source: str) -> MissionPlan:
         ("vehicleType", "vehicle_type", int), ("cruiseSpeed", "cruise_speed_mps", float),
         ("hoverSpeed", "hover_speed_mps", float)) if key in m}
     home = _home(src, m)
-    mission = [_home_item(home)] if firmware is Firmware.ARDUPILOT else []
-    for i, raw in enumerate(_take(src, m, "items", list, "mission")):
+    raw_items = _take(src, m, "items", list, "mission")
+    if home is None and firmware is Firmware.ARDUPILOT and raw_items:
+        raise _err(src, "mission.plannedHomePosition", "is [null, null, null] (no home), but ArduPilot needs "
+                                                       "one as mission item 0 in front of the file's items")
+    mission = [_home_item(home)] if firmware is Firmware.ARDUPILOT and home is not None else []
+    for i, raw in enumerate(raw_items):
         mission.extend(_file_items(src, raw, i, len(mission), firmware))
     fence = _take(src, data, "geoFence", dict, top)
     _version(src, fence, "geoFence", 2, "; QGC ignores the fence of another version, MAVSDK rejects it")
@@ -375,8 +387,8 @@ def from_plan_dict(data, source: str) -> MissionPlan:
         problem = count_problem(what, n)
         if problem:
             raise _err(src, where, problem)
-    return MissionPlan(firmware, home, tuple(mission), fence_list, tuple(rally),
-                       fence_circles=circles, fence_polygons=polygons, **extra)
+    return MissionPlan(firmware, UNKNOWN_HOME if home is None else home, tuple(mission), fence_list, tuple(rally),
+                       fence_circles=circles, fence_polygons=polygons, home_known=home is not None, **extra)
 
 
 def loads(text: str, source: str) -> MissionPlan:

@@ -77,8 +77,11 @@ def _home_item(home: Home) -> MissionItem:
 def dumps(plan: MissionPlan) -> str:
     """The plan's mission as QGC WPL 110 text (LF endings); fence and rally are not written.
 
-    ValueError if an ArduPilot plan does not start with its home placeholder (a caller bug).
+    ValueError if an ArduPilot plan does not start with its home placeholder, or if the plan's
+    home is not known (row 0 is home: a caller must refuse before it asks).
     """
+    if not plan.home_known:
+        raise ValueError("a .waypoints file starts with the home row, and this plan's home is not known")
     items = list(plan.mission)
     if plan.firmware is Firmware.ARDUPILOT:
         if not items or items[0].command != Cmd.NAV_WAYPOINT or items[0].frame != Frame.GLOBAL:
