@@ -122,6 +122,29 @@ def mock_vehicle():
         r.stop()
 
 
+def test_download_into_waypoints_says_plainly_that_fence_and_rally_were_not_saved(tmp_path, with_fence_and_rally,
+                                                                                 mock_vehicle):
+    _, conn = mock_vehicle()
+    assert cli("upload", with_fence_and_rally, "--connect", conn).code == 0
+    target = tmp_path / "back.waypoints"
+    r = cli("download", "--connect", conn, "-o", target)
+    assert r.code == 0, r
+    line = one_line(r.out)
+    assert line == (f"downloaded 4 mission items, 1 fence items, 2 rally items from {conn}; saved the 4 mission "
+                    f"items into {target}; 1 fence and 2 rally items were NOT saved: .waypoints cannot hold fence "
+                    "or rally items (use -o FILE.plan to keep them)"), line
+    assert len(target.read_text().splitlines()) == 1 + 4  # header, home row and the 3 items after it
+    r = cli("download", "--connect", conn, "-o", tmp_path / "again.waypoints", "--json")
+    summary = json.loads(r.out)
+    assert summary["saved"] == {"mission": 4, "fence": 0, "rally": 0}
+    assert summary["not_saved"] == {"fence": 1, "rally": 2}
+    # a .plan keeps all three
+    r = cli("download", "--connect", conn, "-o", tmp_path / "back.plan")
+    assert r.code == 0 and "NOT saved" not in r.out
+    back = qgc_plan.load(tmp_path / "back.plan")
+    assert (len(back.mission), len(back.fence), len(back.rally)) == (4, 1, 2)
+
+
 @pytest.mark.parametrize("name, words", [("x.txt", "the file must end in .plan or .waypoints"),
                                          ("x", "the file must end in .plan or .waypoints"),
                                          ("adir.plan", "is a directory"),

@@ -215,7 +215,14 @@ def run_download(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> Ex
                      f"home row; -o FILE.plan keeps what was downloaded)\n")
         return ExitCode.FAILED
     write_atomic(args.output, wpl.dumps(plan))
-    _report(stdout, args.json, summary, f"downloaded {_counts(counts)} from {conn.text} into {args.output}")
+    lost = {k: counts[k] for k in ("fence", "rally") if counts.get(k)}
+    summary["saved"] = {"mission": counts["mission"], "fence": 0, "rally": 0}
+    summary["not_saved"] = {"fence": counts.get("fence", 0), "rally": counts.get("rally", 0)}
+    line = f"downloaded {_counts(counts)} from {conn.text}; saved the {counts['mission']} mission items into {args.output}"
+    if lost:
+        line += (f"; {' and '.join(f'{n} {k}' for k, n in lost.items())} items were NOT saved: .waypoints cannot hold "
+                 "fence or rally items (use -o FILE.plan to keep them)")
+    _report(stdout, args.json, summary, line)
     return ExitCode.OK
 
 
