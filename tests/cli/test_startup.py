@@ -55,9 +55,9 @@ def test_plan_help_loads_no_kernel():
 
 @pytest.mark.slow
 def test_plan_imports_only_its_planner_and_no_link_library():
-    code, modules = imported_by("plan", str(MISSIONS / "fig08_circles_2d.toml"), "--iterations", "2",
-                                "--population", "6")
-    assert code in (0, 1)  # planned, validated and reported (two iterations may not find a valid path)
+    code, modules = imported_by("plan", str(MISSIONS / "fig08_circles_2d.toml"), "--iterations", "10",
+                                "--population", "20")
+    assert code == 0  # planned, validated and reported
     assert not tops(modules) & OPTIONAL
     assert "uavpath_mission.core.boa" in modules
     other_planners = {f"uavpath_mission.{layer}.{name}" for layer in ("core", "planning")
@@ -65,6 +65,10 @@ def test_plan_imports_only_its_planner_and_no_link_library():
     assert not modules & other_planners
     assert "uavpath_mission.planning.optimum" not in modules  # the reference optimum is compare's
     assert not {m for m in modules if m.startswith(("uavpath_mission.sim", "uavpath_mission.cli.fly_cmd"))}
+    # When no valid path is found, a 2-D world's exact search decides whether the world is impossible.
+    code, modules = imported_by("plan", str(MISSIONS / "fig08_circles_2d.toml"), "--iterations", "2",
+                                "--population", "6")
+    assert code == 1 and "uavpath_mission.planning.optimum" in modules
 
 
 def test_the_short_listing_is_the_full_one():
