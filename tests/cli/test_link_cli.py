@@ -6,7 +6,7 @@ from __future__ import annotations
 import io
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import pytest
@@ -201,3 +201,21 @@ def test_a_px4_download_keeps_its_unknown_home_unknown(tmp_path, with_fence_and_
     r = cli("download", "--connect", conn, "-o", tmp_path / "px4.waypoints")
     assert r.code == 1 and "px4 keeps home out of its mission, so no home was read" in one_line(r.err), r
     assert not (tmp_path / "px4.waypoints").exists()
+
+
+@pytest.mark.parametrize("firmware", [Firmware.ARDUPILOT, Firmware.PX4])
+def test_a_file_with_nothing_to_upload_is_refused_not_verified(tmp_path, mock_vehicle, firmware):
+    _, conn = mock_vehicle(firmware)
+    assert cli("upload", write_plan(tmp_path / "full.plan", _plan(firmware)), "--connect", conn).code == 0
+    full = _plan(firmware)
+    nothing = replace(full, mission=full.mission[:1] if firmware is Firmware.ARDUPILOT else ())  # home alone
+    empty = write_plan(tmp_path / "empty.plan", nothing)
+    r = cli("upload", empty, "--connect", conn)
+    assert r.code == 2 and r.out == ""
+    assert one_line(r.err) == (f"error: {empty}: no mission, fence or rally items to upload (the vehicle would keep "
+                               "what it holds; `clear` empties it)")
+
+
+def write_plan(path: Path, plan: MissionPlan) -> Path:
+    path.write_text(qgc_plan.dumps(plan))
+    return path

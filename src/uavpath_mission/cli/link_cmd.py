@@ -145,6 +145,11 @@ def upload(plan: MissionPlan, args: argparse.Namespace, stderr: TextIO) -> dict[
 
 def run_upload(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
     plan = read_mission_file(args.file, Firmware(args.link_firmware) if args.link_firmware else Firmware.ARDUPILOT)
+    items = plan.mission[1:] if plan.firmware is Firmware.ARDUPILOT else plan.mission  # without home
+    if not (items or plan.fence or plan.rally):
+        # Empty lists are not sent, so the vehicle would keep its old mission under a "verified".
+        raise InputError(f"{args.file}: no mission, fence or rally items to upload (the vehicle would keep "
+                         "what it holds; `clear` empties it)")
     summary = upload(plan, args, stderr)
     _report(stdout, args.json, summary, f"uploaded and verified {_counts(summary['verified'])} on {args.connect.text} "
                                         f"({summary['firmware']})")
