@@ -47,7 +47,7 @@ class FakeVehicle:
 
     def __init__(self, *, sysid=1, legacy=False, atomic=False, refuse_at=None, early_ack_after=None,
                  silent=False, refuse_clear=None, command_result=None, ack_commands=True, stored=None,
-                 retry_s=1.0, give_up_s=8.0, heartbeat_s=None):
+                 retry_s=1.0, give_up_s=8.0, heartbeat_s=None, home=None, home_result=None, home_delay_s=0.0):
         self.sysid, self.legacy, self.atomic = sysid, legacy, atomic
         self.refuse_at, self.early_ack_after, self.silent = refuse_at, early_ack_after, silent
         self.refuse_clear, self.command_result, self.ack_commands = refuse_clear, command_result, ack_commands
@@ -59,10 +59,17 @@ class FakeVehicle:
         self.rx = None  # the upload being received
         self.completed = None  # (mission_type, count) of the last finished upload
         self.current = 0
+        # MAV_CMD_REQUEST_MESSAGE 242: None (the default) no answer at all, as an old vehicle; else
+        # COMMAND_ACK ``home_result`` (0 accepted) and, if accepted and ``home`` is a HomePosition,
+        # that after ``home_delay_s`` (on the next poll at or after it).
+        self.home, self.home_result, self.home_delay_s = home, home_result, home_delay_s
+        self.home_due_s = None
+        self.home_requests = 0
 
     @property
     def deadline_s(self):
-        times = [t for t in (self.rx["deadline"] if self.rx else None, self.next_heartbeat_s) if t is not None]
+        times = [t for t in (self.rx["deadline"] if self.rx else None, self.next_heartbeat_s, self.home_due_s)
+                 if t is not None]
         return min(times) if times else None
 
     def _to(self, m):
@@ -99,6 +106,17 @@ class FakeVehicle:
             for mt in (self.store if m.mission_type == 255 else [m.mission_type]):
                 self.store[mt] = []
             return [MissionAck(to, R.ACCEPTED, m.mission_type)]
+        if isinstance(m, CommandLong) and m.command == 512 and int(m.params[0]) == 242:
+            self.home_requests += 1
+            if self.home_result is None:
+                return []
+            out = [CommandAck(to, 512, self.home_result)]
+            if self.home_result == 0 and self.home is not None:
+                if self.home_delay_s <= 0:
+                    return [self.home] + out
+                if self.home_due_s is None:  # a late answer is not put off by a repeated request
+                    self.home_due_s = now + self.home_delay_s
+            return out
         if isinstance(m, CommandLong) and m.command == 224:
             seq = int(m.params[0])
             if self.command_result is not None:
@@ -145,6 +163,9 @@ class FakeVehicle:
         if self.next_heartbeat_s is not None and now >= self.next_heartbeat_s:
             self.next_heartbeat_s = now + self.heartbeat_s
             beat = [Heartbeat(Address(self.sysid, 1), 2, 3)]
+        if self.home_due_s is not None and now >= self.home_due_s:
+            self.home_due_s = None
+            beat.append(self.home)
         return beat + self._poll_transfer(now)
 
     def _poll_transfer(self, now):

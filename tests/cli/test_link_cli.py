@@ -161,46 +161,105 @@ def test_a_download_target_we_cannot_write_is_refused_before_connecting(tmp_path
         assert "no hardware" not in r.err  # the embedded mock was never started
 
 
+HOME_ROW = [HOME.lat_deg, HOME.lon_deg, HOME.alt_amsl_m]
+
+
 @pytest.mark.parametrize("firmware", [Firmware.ARDUPILOT, Firmware.PX4])
-def test_an_empty_vehicle_downloads_into_a_plan_with_no_home_and_not_into_waypoints(tmp_path, mock_vehicle, firmware):
+def test_an_empty_vehicle_downloads_into_a_plan_with_its_home_and_not_into_waypoints(tmp_path, mock_vehicle,
+                                                                                     firmware):
+    # no mission, so no ArduPilot item 0: home comes from the vehicle's HOME_POSITION
     _, conn = mock_vehicle(firmware)
     target = tmp_path / "empty.plan"
     r = cli("download", "--connect", conn, "-o", target)
-    assert r.code == 0 and "plannedHomePosition is null" in one_line(r.out), r
+    assert r.code == 0 and one_line(r.out) == (f"downloaded 0 mission items, 0 fence items, 0 rally items from "
+                                               f"{conn} into {target}"), r
     data = json.loads(target.read_text())
-    assert data["mission"]["plannedHomePosition"] == [None, None, None]  # as QGC writes a home it lacks
+    assert data["mission"]["plannedHomePosition"] == pytest.approx(HOME_ROW, abs=1e-7)
     assert data["mission"]["items"] == [] and data["mission"]["firmwareType"] == firmware.mav_autopilot
-    r = cli("show", target, "--json")
-    assert r.code == 0, r
-    shown = json.loads(r.out)
-    assert shown["home"] is None and shown["mission"] == []
-    assert "home unknown" in cli("show", target).out
+    shown = json.loads(cli("show", target, "--json").out)
+    assert [shown["home"][k] for k in ("lat_deg", "lon_deg", "alt_amsl_m")] == pytest.approx(HOME_ROW, abs=1e-7)
+    # read back as an ArduPilot plan, the file's home becomes the home item 0; nothing else is there
+    assert [it["seq"] for it in shown["mission"]] == ([0] if firmware is Firmware.ARDUPILOT else [])
+    assert "home unknown" not in cli("show", target).out
 
     target = tmp_path / "empty.waypoints"
     r = cli("download", "--connect", conn, "-o", target)
     line = one_line(r.err)
     assert r.code == 1 and r.out == "" and not target.exists(), r
-    assert line == (f"error: {conn}: the vehicle holds no mission items, so there is no home to write as row 0: "
-                    f"{target} not written (a .waypoints file starts with the home row; -o FILE.plan keeps what "
-                    "was downloaded)"), line
+    assert line == (f"error: {conn}: the vehicle holds no mission items, so there is nothing to write after the "
+                    f"home row: {target} not written (a .waypoints file starts with the home row; -o FILE.plan keeps "
+                    "what was downloaded)"), line
 
 
-def test_a_px4_download_keeps_its_unknown_home_unknown(tmp_path, with_fence_and_rally, mock_vehicle):
+def test_a_px4_download_carries_the_vehicles_home_into_plan_and_waypoints(tmp_path, with_fence_and_rally,
+                                                                          mock_vehicle):
     _, conn = mock_vehicle(Firmware.PX4)
     assert cli("upload", with_fence_and_rally, "--connect", conn).code == 0
     target = tmp_path / "px4.plan"
-    assert cli("download", "--connect", conn, "-o", target).code == 0
+    r = cli("download", "--connect", conn, "-o", target)
+    assert r.code == 0 and "plannedHomePosition is null" not in r.out, r
+    assert json.loads(target.read_text())["mission"]["plannedHomePosition"] == pytest.approx(HOME_ROW, abs=1e-7)
+    back = qgc_plan.load(target)
+    assert back.home_known and len(back.mission) == 3 and back.home.lat_deg == pytest.approx(HOME.lat_deg, abs=1e-7)
+    # with a home it goes to ArduPilot too (home item added), and back to PX4 as it is
+    _, ardupilot = mock_vehicle(Firmware.ARDUPILOT)
+    assert cli("upload", target, "--connect", ardupilot).code == 0
+    assert cli("upload", target, "--connect", conn).code == 0
+    wp = tmp_path / "px4.waypoints"
+    r = cli("download", "--connect", conn, "-o", wp)
+    assert r.code == 0 and "saved the 3 mission items" in one_line(r.out), r
+    rows = [line.split("\t") for line in wp.read_text().splitlines()[1:]]
+    assert len(rows) == 1 + 3 and rows[0][:4] == ["0", "1", "0", "16"]  # the home row, then the mission
+    assert [float(v) for v in rows[0][8:11]] == pytest.approx(HOME_ROW, abs=1e-7)
+    assert [r[3] for r in rows[1:]] == ["22", "16", "21"]
+
+
+@pytest.fixture
+def home_less_vehicle():
+    """A scripted PX4-like vehicle (tests/fake_vehicle.py) that holds a mission and never answers
+    MAV_CMD_REQUEST_MESSAGE, as an old firmware might not; ``home_result`` makes it answer."""
+    from fake_vehicle import AUTOPILOT_PX4, FakeVehicle, make_items, run_vehicle_over_udp
+
+    from uavpath_mission.sim.ports import free_udp_port
+
+    started = []
+
+    def start(home_result=None):
+        port = free_udp_port()
+        fake = FakeVehicle(atomic=True, stored={0: make_items(3)}, home_result=home_result)
+        started.append(run_vehicle_over_udp(f"udpin:127.0.0.1:{port}", fake, autopilot=AUTOPILOT_PX4))
+        return fake, f"udpout:127.0.0.1:{port}"
+    yield start
+    for v in started:
+        v.stop()
+
+
+@pytest.mark.parametrize("home_result", [None, 3], ids=["silent", "unsupported"])
+def test_a_vehicle_that_does_not_send_its_home_downloads_with_home_unknown(tmp_path, home_less_vehicle, mock_vehicle,
+                                                                          home_result):
+    import time
+
+    fake, conn = home_less_vehicle(home_result)
+    fast = ("--timeout", "0.2", "--retries", "1")
+    target = tmp_path / "old.plan"
+    began = time.monotonic()
+    r = cli("download", "--connect", conn, "-o", target, *fast)
+    assert r.code == 0 and "plannedHomePosition is null" in one_line(r.out), r
+    assert time.monotonic() - began < 4.0  # the home request is bounded by --timeout and --retries
+    assert fake.home_requests == (2 if home_result is None else 1)  # asked, resent once if silent, never more
     assert json.loads(target.read_text())["mission"]["plannedHomePosition"] == [None, None, None]
     back = qgc_plan.load(target)
     assert not back.home_known and len(back.mission) == 3
-    # it goes back to a PX4 vehicle as it is, but ArduPilot would need a home item: refused, not invented
-    assert cli("upload", target, "--connect", conn).code == 0
+    # without a home ArduPilot would need a home item: refused, not invented
     _, ardupilot = mock_vehicle(Firmware.ARDUPILOT)
     r = cli("upload", target, "--connect", ardupilot)
     assert r.code == 2 and "no home position (plannedHomePosition is null)" in one_line(r.err), r
-    r = cli("download", "--connect", conn, "-o", tmp_path / "px4.waypoints")
-    assert r.code == 1 and "px4 keeps home out of its mission, so no home was read" in one_line(r.err), r
-    assert not (tmp_path / "px4.waypoints").exists()
+    wp = tmp_path / "old.waypoints"
+    r = cli("download", "--connect", conn, "-o", wp, *fast)
+    assert r.code == 1 and r.out == "" and not wp.exists(), r
+    assert one_line(r.err) == (f"error: {conn}: px4 keeps home out of its mission, and the vehicle did not send its "
+                               f"HOME_POSITION, so no home was read: {wp} not written (a .waypoints file starts with "
+                               "the home row; -o FILE.plan keeps what was downloaded)")
 
 
 @pytest.mark.parametrize("firmware", [Firmware.ARDUPILOT, Firmware.PX4])

@@ -12,6 +12,7 @@ from uavpath_mission.link.client import (
     LIVE_ITEM_TRY_FACTOR,
     ClearClient,
     DownloadClient,
+    HomeClient,
     SetCurrentClient,
     UploadClient,
 )
@@ -20,6 +21,7 @@ from uavpath_mission.link.messages import (
     Address,
     CommandAck,
     Heartbeat,
+    HomePosition,
     MissionAck,
     MissionCount,
     MissionCurrent,
@@ -378,3 +380,66 @@ def test_set_current_message_details():
     assert not client.done
     client.receive(MissionCurrent(Address(7, 1), 2), 0.4)
     assert client.outcome.ok
+
+
+# -- home position ---------------------------------------------------------------------------------
+
+HOME_AT = HomePosition(Address(1, 1), lat_e7=-353632610, lon_e7=1491652300, alt_mm=584_000)
+
+
+def test_home_is_read_with_request_message_242():
+    vehicle = FakeVehicle(home=HOME_AT, home_result=0)
+    client = HomeClient()
+    (cmd,) = client.start(0.0)
+    assert (cmd.command, cmd.params[0], cmd.confirmation, cmd.addr.target_system) == (512, 242.0, 0, 1)
+    client = HomeClient()
+    t = run(client, vehicle)
+    assert client.outcome.ok and client.outcome.home == HOME_AT and vehicle.home_requests == 1
+    assert t == pytest.approx(0.02)  # one round trip
+    assert (client.outcome.home.lat_deg, client.outcome.home.alt_amsl_m) == (-35.363261, 584.0)
+
+
+def test_home_that_comes_after_the_ack_and_after_a_resend():
+    # accepted at once, HOME_POSITION 2 s later: the ack is no reason to stop waiting or resending
+    vehicle = FakeVehicle(home=HOME_AT, home_result=0, home_delay_s=2.0)
+    client = HomeClient(timing=Timing(timeout_s=1.5, retries=5))
+    t = run(client, vehicle)
+    assert client.outcome.ok and client.outcome.home == HOME_AT
+    assert vehicle.home_requests == 2 and t == pytest.approx(2.02)  # asked at 0 and 1.5, sent at 2.01
+
+
+def test_an_unrequested_home_position_is_taken_but_not_from_another_vehicle():
+    client = HomeClient(target_system=7)
+    client.start(0.0)
+    assert client.receive(HomePosition(Address(8, 1), 1, 2, 3), 0.1) == [] and not client.done
+    assert client.receive(CommandAck(Address(7, 1, 255, 190), 224, 3), 0.2) == [] and not client.done  # another command
+    streamed = HomePosition(Address(7, 1), 473_977_000, 85_455_000, 488_123)  # PX4 streams it, no ack needed
+    client.receive(streamed, 0.3)
+    assert client.outcome.ok and client.outcome.home == streamed and client.deadline_s is None
+
+
+@pytest.mark.parametrize("result, name", [(3, "UNSUPPORTED"), (4, "FAILED"), (2, "DENIED"), (42, "unknown MAV_RESULT 42")])
+def test_home_refused_ends_at_once_without_a_home(result, name):
+    vehicle = FakeVehicle(home=HOME_AT, home_result=result)
+    client = HomeClient()
+    t = run(client, vehicle)
+    assert not client.outcome.ok and client.outcome.home is None and t == pytest.approx(0.02)
+    assert client.outcome.message.endswith(f"(REQUEST_MESSAGE 242): {name}"), client.outcome.message
+
+
+@pytest.mark.parametrize("vehicle", [FakeVehicle(), FakeVehicle(home_result=0)], ids=["silent", "acks-but-no-home"])
+def test_home_not_sent_ends_not_ok_after_the_retries(vehicle):
+    client = HomeClient(timing=Timing(timeout_s=0.5, retries=3))
+    t = run(client, vehicle)
+    assert not client.outcome.ok and client.outcome.home is None
+    assert t == pytest.approx(2.0) and vehicle.home_requests == 4  # 1 + 3 retries, each 0.5 s
+    assert client.outcome.message == ("no answer from the vehicle after 4 tries while waiting for HOME_POSITION "
+                                      "after REQUEST_MESSAGE 242")
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_home_over_a_lossy_link(seed):
+    vehicle = FakeVehicle(home=HOME_AT, home_result=0)
+    client = HomeClient()
+    run(client, vehicle, lossy(seed, 0.3))
+    assert client.outcome.ok and client.outcome.home == HOME_AT

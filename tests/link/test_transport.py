@@ -165,6 +165,9 @@ def vehicle_to_gcs_messages():
                             relative_alt_mm=30_250, vx=-250, vy=1000, vz=-300, hdg=35_999),
         m.GlobalPositionInt(b, time_boot_ms=0, lat=900000000, lon=-1800000000, alt_mm=-2_000,
                             relative_alt_mm=0, vx=0, vy=0, vz=0, hdg=65535),
+        m.HomePosition(b, lat_e7=-353632610, lon_e7=1491652300, alt_mm=584_000),
+        m.HomePosition(b, lat_e7=-900000000, lon_e7=1800000000, alt_mm=-400_123),
+        m.CommandAck(a, command=512, result=3),
     ] + [m.MissionItemInt(a, item) for item in ITEMS]
 
 
@@ -181,6 +184,7 @@ def gcs_to_vehicle_messages():
         m.CommandLong(a, command=224, params=(3.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0), confirmation=2),
         m.CommandLong(a, command=400, params=(1.0, 21196.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
         m.CommandLong(a, command=176, params=(1.0, 4.0, 4.0, 0.0, 0.0, 0.0, 0.0)),
+        m.CommandLong(a, command=512, params=(242.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), confirmation=1),
     ] + [m.MissionItemInt(a, item) for item in ITEMS]
 
 

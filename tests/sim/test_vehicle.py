@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from uavpath_mission.geo.frames import Home, LocalFrame
-from uavpath_mission.link.client import DownloadClient, SetCurrentClient, UploadClient
+from uavpath_mission.link.client import DownloadClient, HomeClient, SetCurrentClient, UploadClient
 from uavpath_mission.link.machine import Timing
 from uavpath_mission.link.messages import (
     Address,
@@ -18,6 +18,7 @@ from uavpath_mission.link.messages import (
     CommandLong,
     GlobalPositionInt,
     Heartbeat,
+    HomePosition,
     MissionCurrent,
     MissionItemReached,
     MissionRequest,
@@ -157,6 +158,18 @@ def test_capacity_request_kind_storage_and_refusals_reach_the_server():
     assert not out.ok and out.result == MissionResult.DENIED and "item 2" in out.message
     assert any(isinstance(m, MissionRequest) for _, m in sim.heard)
     assert len(sim.v.server.lists["mission"]) == 2  # item by item: the two before the refusal
+
+
+@pytest.mark.parametrize("firmware", [AP, PX4])
+def test_request_message_242_sends_the_home_position_and_other_ids_are_unsupported(firmware):
+    sim = Sim(vehicle(firmware))
+    out = sim.operate(HomeClient())
+    assert out.ok and out.home == HomePosition(Address(1, 1), -353632610, 1491652300, 584_000)
+    assert sim.command(512, 242).result == 0  # ACCEPTED, after the HOME_POSITION
+    assert sim.command(512, 33).result == 3  # GLOBAL_POSITION_INT on request: UNSUPPORTED by the mock
+    assert sim.command(512, math.nan).result == 3
+    # the mission is untouched, and an empty ArduPilot vehicle still says where home is
+    assert sim.v.server.lists["mission"] == () and not sim.v.armed
 
 
 def test_messages_to_another_system_are_ignored():

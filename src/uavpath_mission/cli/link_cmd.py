@@ -192,17 +192,18 @@ def run_download(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> Ex
         firmware = Firmware(args.link_firmware or "px4")
         lists = download_plan_mavsdk(conn, firmware=firmware, timeout_s=args.timeout * (args.retries + 1),
                                      name=conn.text)
+        home_position = None  # the MAVSDK backend reads no HOME_POSITION: home from ArduPilot's item 0 only
     else:
         from ..link.operations import download_plan
         from ..link.pymavlink_transport import PymavlinkTransport
 
         transport = PymavlinkTransport.open(conn, signing_key=args.signing_key)
         try:
-            vehicle, lists = download_plan(transport, _options(args), name=conn.text)
+            vehicle, lists, home_position = download_plan(transport, _options(args), name=conn.text)
         finally:
             transport.close()
         firmware = vehicle.firmware
-    plan = _plan_of(lists, firmware)
+    plan = _plan_of(lists, firmware, home_position)
     counts = {k: len(v) for k, v in lists.items()}
     summary = {"connection": conn.text, "firmware": firmware.value, "items": counts, "file": str(args.output)}
     if suffix == ".plan":
@@ -214,8 +215,12 @@ def run_download(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> Ex
     # fence or rally. A file without a true home row would be one our readers (and an upload) refuse,
     # and one with a made-up home would be a lie, so without a home we write nothing and say why.
     if not plan.mission or not plan.home_known:
-        why = ("the vehicle holds no mission items, so there is no home to write as row 0"
-               if not plan.mission else f"{firmware.value} keeps home out of its mission, so no home was read")
+        if not plan.mission:
+            why = "the vehicle holds no mission items, so there is " + (
+                "nothing to write after the home row" if plan.home_known else "no home to write as row 0")
+        else:
+            why = (f"{firmware.value} keeps home out of its mission, and the vehicle did not send its "
+                   "HOME_POSITION, so no home was read")
         stderr.write(f"error: {conn.text}: {why}: {args.output} not written (a .waypoints file starts with the "
                      f"home row; -o FILE.plan keeps what was downloaded)\n")
         return ExitCode.FAILED
@@ -231,12 +236,19 @@ def run_download(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> Ex
     return ExitCode.OK
 
 
-def _plan_of(lists, firmware: Firmware) -> MissionPlan:
-    """A MissionPlan of downloaded lists; home from ArduPilot's item 0, else not known."""
+def _plan_of(lists, firmware: Firmware, home_position=None) -> MissionPlan:
+    """A MissionPlan of downloaded lists; home from ArduPilot's item 0, else from the vehicle's
+    HOME_POSITION (``home_position``, a ``link.messages.HomePosition``), else not known."""
     mission = tuple(lists.get("mission", ()))
     home, home_known = qgc_plan.UNKNOWN_HOME, False
     if firmware is Firmware.ARDUPILOT and mission:
         home, home_known = Home(mission[0].lat_deg, mission[0].lon_deg, mission[0].z), True
+    elif home_position is not None:
+        try:
+            home = Home(home_position.lat_deg, home_position.lon_deg, home_position.alt_amsl_m)
+            home_known = True
+        except InputError:  # a latitude or longitude out of range: not a home
+            pass
     fence = tuple(lists.get("fence", ()))
     circles, polygons, vertices = [], [], []
     for it in fence:  # the shapes a .plan geoFence stores, back from the vertex and circle items

@@ -2,7 +2,8 @@
 
 ``UploadClient`` (MISSION_COUNT, answer requests, final ACK), ``DownloadClient`` (REQUEST_LIST,
 COUNT, request items one by one, ACK), ``ClearClient`` (MISSION_CLEAR_ALL) and
-``SetCurrentClient`` (MAV_CMD_DO_SET_MISSION_CURRENT). Each is fed what arrived and the time and
+``SetCurrentClient`` (MAV_CMD_DO_SET_MISSION_CURRENT) and ``HomeClient`` (HOME_POSITION, asked for
+with MAV_CMD_REQUEST_MESSAGE). Each is fed what arrived and the time and
 returns what to send; none raises for what the link or the vehicle does. Protocol facts:
 ``../shared/reference/mavlink-missions.md`` section 3.
 """
@@ -17,11 +18,14 @@ from .machine import Outcome, Timing
 from .messages import (
     GCS_SYSTEM_ID,
     MAV_CMD_DO_SET_MISSION_CURRENT,
+    MAV_CMD_REQUEST_MESSAGE,
     MAV_COMP_ID_AUTOPILOT1,
     MAV_COMP_ID_MISSIONPLANNER,
+    MAVLINK_MSG_ID_HOME_POSITION,
     Address,
     CommandAck,
     CommandLong,
+    HomePosition,
     Message,
     MissionAck,
     MissionClearAll,
@@ -39,6 +43,7 @@ _KIND = {0: "mission", 1: "fence", 2: "rally", 255: "mission, fence and rally"}
 # MAV_RESULT (COMMAND_ACK.result)
 MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
                     4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
+MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_IN_PROGRESS = 5
 # While the vehicle is still heard from, a download asks for a missing item this many times as
 # often as ``retries + 1``. At 20 % loss each way a request and its item both arrive 64 % of the
@@ -49,7 +54,7 @@ LIVE_ITEM_TRY_FACTOR = 4
 
 
 class _Client:
-    """Addressing, the retry clock and finishing, shared by the four clients."""
+    """Addressing, the retry clock and finishing, shared by the clients."""
 
     def __init__(self, *, own_system: int = GCS_SYSTEM_ID, own_component: int = MAV_COMP_ID_MISSIONPLANNER,
                  target_system: int = 1, target_component: int = MAV_COMP_ID_AUTOPILOT1,
@@ -328,3 +333,32 @@ class SetCurrentClient(_Client):
 
     def _waiting_for(self) -> str:
         return f"COMMAND_ACK or MISSION_CURRENT {self.seq} after DO_SET_MISSION_CURRENT"
+
+
+class HomeClient(_Client):
+    """Read the vehicle's home: ``outcome.home`` is the HOME_POSITION it sent.
+
+    Asks with MAV_CMD_REQUEST_MESSAGE (param1 242) and resends after each timeout. Any HOME_POSITION
+    from the target ends it, asked for or not (PX4 also streams it). A COMMAND_ACK ACCEPTED or
+    IN_PROGRESS is not progress: the retry count goes on, so a vehicle that acks but has no home to
+    send (ArduPilot before its first fix) ends not ok after the retries; any other result ends it at
+    once, not ok (an old firmware's UNSUPPORTED)."""
+
+    def _on(self, m: Message, now_s: float) -> list[Message]:
+        if isinstance(m, HomePosition):
+            return self._finish(True, f"home at {m.lat_deg:.7f}, {m.lon_deg:.7f}, {m.alt_amsl_m:.3f} m AMSL",
+                                home=m)
+        if isinstance(m, CommandAck) and m.command == MAV_CMD_REQUEST_MESSAGE:
+            if m.result in (MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS):
+                return []  # HOME_POSITION should follow (or went before and was lost)
+            name = MAV_RESULT_NAMES.get(m.result, f"unknown MAV_RESULT {m.result}")
+            return self._finish(False, f"vehicle refused to send its home position (REQUEST_MESSAGE "
+                                       f"{MAVLINK_MSG_ID_HOME_POSITION}): {name}")
+        return []
+
+    def _resend(self) -> list[Message]:
+        params = (float(MAVLINK_MSG_ID_HOME_POSITION), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return [CommandLong(self._addr, MAV_CMD_REQUEST_MESSAGE, params, confirmation=min(self._tries, 255))]
+
+    def _waiting_for(self) -> str:
+        return f"HOME_POSITION after REQUEST_MESSAGE {MAVLINK_MSG_ID_HOME_POSITION}"

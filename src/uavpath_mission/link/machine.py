@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from ..mission.items import MissionItem
-from .messages import Message
+from .messages import HomePosition, Message
 
 # The mission protocol's defaults (MAVLink devguide, "Timeouts and Retries").
 DEFAULT_TIMEOUT_S = 1.5  # waiting for a COUNT, a request or an ACK
@@ -42,6 +42,7 @@ class Outcome:
     items: tuple[MissionItem, ...] | None = None  # what a download received
     result: int | None = None  # the MAV_MISSION_RESULT that ended it, if one did
     sent_items: int = 0  # items the vehicle asked for and got (how far an upload came)
+    home: HomePosition | None = None  # what a home request received
 
 
 class Machine(Protocol):

@@ -79,6 +79,8 @@ MAV_COMP_ID_AUTOPILOT1 = 1
 MAV_COMP_ID_MISSIONPLANNER = 190
 GCS_SYSTEM_ID = 255  # the customary ground-station system id (QGC, MAVProxy)
 MAV_CMD_DO_SET_MISSION_CURRENT = 224
+MAV_CMD_REQUEST_MESSAGE = 512  # param1: the message id the vehicle is to send once
+MAVLINK_MSG_ID_HOME_POSITION = 242
 
 
 @dataclass(frozen=True)
@@ -215,6 +217,33 @@ class GlobalPositionInt:
     hdg: int = 65535
 
 
+@dataclass(frozen=True)
+class HomePosition:
+    """HOME_POSITION (id 242, broadcast): where the vehicle's home is.
+
+    ``lat_e7``/``lon_e7`` degrees x 1e7, ``alt_mm`` AMSL in millimetres (MAVLink's ``latitude``,
+    ``longitude``, ``altitude``). The local position and approach vector of the message are not
+    used here: they are sent as zeros (and the identity quaternion).
+    """
+
+    addr: Address
+    lat_e7: int
+    lon_e7: int
+    alt_mm: int
+
+    @property
+    def lat_deg(self) -> float:
+        return self.lat_e7 / 1e7
+
+    @property
+    def lon_deg(self) -> float:
+        return self.lon_e7 / 1e7
+
+    @property
+    def alt_amsl_m(self) -> float:
+        return self.alt_mm / 1000.0
+
+
 Message = Union[Heartbeat, MissionCount, MissionRequestInt, MissionRequest, MissionItemInt, MissionAck,
                 MissionRequestList, MissionClearAll, MissionSetCurrent, MissionCurrent, MissionItemReached,
-                CommandLong, CommandAck, StatusText, GlobalPositionInt]
+                CommandLong, CommandAck, StatusText, GlobalPositionInt, HomePosition]

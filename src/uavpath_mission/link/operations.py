@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 from ..errors import InputError, LinkError
 from ..mission.convert import for_firmware
 from ..mission.items import Firmware, MissionItem, MissionPlan, MissionType, count_problem, wire_problem
-from .client import ClearClient, DownloadClient, UploadClient
+from .client import ClearClient, DownloadClient, HomeClient, UploadClient
 from .driver import Transport, run, wait_for_vehicle
 from .machine import Machine, Outcome, Timing
 from .messages import (
@@ -26,6 +26,7 @@ from .messages import (
     Address,
     Autopilot,
     Heartbeat,
+    HomePosition,
     MissionResult,
 )
 
@@ -217,11 +218,26 @@ def _near(a: float, b: float, tol: float) -> bool:
     return abs(a - b) <= tol + 1e-7 * abs(a)
 
 
-def download_plan(transport: Transport, options: LinkOptions = LinkOptions(), *, name: str = "the link",
-                  home=None) -> tuple[Vehicle, dict[str, tuple[MissionItem, ...]]]:
+def download_plan(transport: Transport, options: LinkOptions = LinkOptions(), *, name: str = "the link"
+                  ) -> tuple[Vehicle, dict[str, tuple[MissionItem, ...]], HomePosition | None]:
+    """The vehicle, its three lists, and its home when the mission does not hold it (PX4 keeps home
+    out of its mission; an empty ArduPilot mission has no item 0): then asked for with
+    ``read_home``, None if the vehicle does not say. ArduPilot's item 0 is its home already, so a
+    vehicle with a mission is not asked (the caller reads home from the item)."""
     vehicle = find_vehicle(transport, options, name)
     lists = {n: download_list(transport, vehicle, options, t, name) for n, t in LISTS}
-    return vehicle, lists
+    home = None
+    if vehicle.firmware is not Firmware.ARDUPILOT or not lists["mission"]:
+        home = read_home(transport, vehicle, options)
+    return vehicle, lists, home
+
+
+def read_home(transport: Transport, vehicle: Vehicle, options: LinkOptions = LinkOptions()) -> HomePosition | None:
+    """The vehicle's HOME_POSITION (asked for with MAV_CMD_REQUEST_MESSAGE), or None when it
+    refuses, has none to send, or stays silent for ``timing.timeout_s`` x (``retries`` + 1): a home
+    not read is not known, never an error, and never made up."""
+    outcome = _drive(HomeClient(**_kw(vehicle, options, 0)), transport, options)
+    return outcome.home if outcome.ok else None
 
 
 def clear(transport: Transport, options: LinkOptions = LinkOptions(), *, name: str = "the link") -> Vehicle:

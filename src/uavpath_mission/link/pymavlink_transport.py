@@ -150,6 +150,9 @@ def _encode(mav, msg: m.Message):
     if isinstance(msg, m.GlobalPositionInt):
         return mav.global_position_int_encode(msg.time_boot_ms, msg.lat, msg.lon, msg.alt_mm, msg.relative_alt_mm,
                                               msg.vx, msg.vy, msg.vz, msg.hdg)
+    if isinstance(msg, m.HomePosition):
+        return mav.home_position_encode(msg.lat_e7, msg.lon_e7, msg.alt_mm, 0.0, 0.0, 0.0, (1.0, 0.0, 0.0, 0.0),
+                                        0.0, 0.0, 0.0)
     raise TypeError(f"cannot send {type(msg).__name__}")
 
 
@@ -193,4 +196,6 @@ def _decode(raw) -> m.Message | None:
     if kind == "GLOBAL_POSITION_INT":
         return m.GlobalPositionInt(addr, raw.time_boot_ms, raw.lat, raw.lon, raw.alt, raw.relative_alt,
                                    raw.vx, raw.vy, raw.vz, raw.hdg)
+    if kind == "HOME_POSITION":
+        return m.HomePosition(addr, raw.latitude, raw.longitude, raw.altitude)
     return None

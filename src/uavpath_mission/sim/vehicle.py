@@ -29,7 +29,9 @@ Commands: ARM_DISARM (400; disarm in the air DENIED unless param2 = 21196, then 
 ground), DO_SET_MODE (176; param1 must have MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 = custom
 mode; PX4: param2 < 256 is the main mode, param3 the sub mode): AUTO starts the mission if armed;
 MISSION_START (300; param1 > 0: first item) arms, sets AUTO and starts, DENIED without a mission.
-The rest goes to the server (it answers DO_SET_MISSION_CURRENT).
+REQUEST_MESSAGE (512) with param1 242 sends HOME_POSITION (the mock's fixed home) and ACK ACCEPTED,
+as both firmwares do; any other message id gets ACK UNSUPPORTED. The rest goes to the server (it
+answers DO_SET_MISSION_CURRENT).
 
 ``reboot(now_s)`` is a power cycle: the server's ``power_cycle`` (the lists stay as stored, the
 transfer in progress is lost), and the vehicle comes back where it is, on the ground (in the air
@@ -43,11 +45,14 @@ from dataclasses import replace
 
 from ..geo.frames import Home, LocalFrame
 from ..link.messages import (
+    MAV_CMD_REQUEST_MESSAGE,
+    MAVLINK_MSG_ID_HOME_POSITION,
     Address,
     CommandAck,
     CommandLong,
     GlobalPositionInt,
     Heartbeat,
+    HomePosition,
     Message,
     MissionCurrent,
     MissionItemReached,
@@ -57,7 +62,7 @@ from ..mission.items import Cmd, Firmware, MissionItem, deg_to_e7
 from ..mission.route import item_legs
 
 MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_MISSION_START = 400, 176, 300
-MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED = 0, 2
+MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED = 0, 2, 3
 FORCE_DISARM_MAGIC = 21196.0
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_AUTO_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED = 1, 4, 128
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
@@ -214,6 +219,11 @@ class MockVehicle:
         return Heartbeat(Address(*self._own), MAV_TYPE_QUADROTOR, self.firmware.mav_autopilot, base, self.mode,
                          MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY)
 
+    def home_position(self) -> HomePosition:
+        """HOME_POSITION of the mock's home (broadcast, as the autopilots send it)."""
+        h = self.home
+        return HomePosition(Address(*self._own), deg_to_e7(h.lat_deg), deg_to_e7(h.lon_deg), round(h.alt_amsl_m * 1000))
+
     def _current_message(self) -> MissionCurrent:
         return replace(self.server.current_message(), mission_state=self.mission_state,
                        mission_mode=1 if self.in_auto else 2)
@@ -256,6 +266,11 @@ class MockVehicle:
                 self._change_mode(AUTO_MODE[self.firmware], now_s, start=False)
                 first = int(p[0]) if math.isfinite(p[0]) and 0 < p[0] < len(self._mission()) else None
                 self._start_mission(now_s, first)
+        elif c == MAV_CMD_REQUEST_MESSAGE:
+            to = Address(*self._own, m.addr.src_system, m.addr.src_component)
+            if not (math.isfinite(p[0]) and int(p[0]) == MAVLINK_MSG_ID_HOME_POSITION):
+                return [CommandAck(to, c, MAV_RESULT_UNSUPPORTED)]
+            return [self.home_position(), CommandAck(to, c, MAV_RESULT_ACCEPTED)]  # ArduPilot's order
         else:
             return []
         to = Address(*self._own, m.addr.src_system, m.addr.src_component)
