@@ -221,14 +221,19 @@ def test_lossy_proxy_rates_both_ways():
     echo.bind(("127.0.0.1", 0))
     client.bind(("127.0.0.1", 0))
     for s in (echo, client):
-        s.settimeout(0.5)
+        s.settimeout(0.1)
     echoed, got = [], []
+    stop = threading.Event()
 
     def serve(sock, sink, reply):
-        while True:
+        # Until told to stop, not until a pause: a starved thread on a loaded machine can see a
+        # pause of a second and would stop counting early.
+        while not stop.is_set():
             try:
                 data, addr = sock.recvfrom(64)
-            except (TimeoutError, OSError):
+            except TimeoutError:
+                continue
+            except OSError:
                 return
             sink.append(data)
             if reply:
@@ -238,15 +243,30 @@ def test_lossy_proxy_rates_both_ways():
                threading.Thread(target=serve, args=(client, got, False))]
     try:
         with LossyUdpProxy(echo.getsockname()[1], loss=loss, duplicate=dup, jitter_ms=5, seed=7) as proxy:
+            up, down = proxy.counters[UP], proxy.counters[DOWN]
+
+            def settled(sent: int) -> bool:
+                queues_empty = all(c.forwarded == c.received - c.dropped + c.duplicated for c in (up, down))
+                return (queues_empty and up.received == sent and len(echoed) == up.forwarded
+                        and down.received == len(echoed) and len(got) == down.forwarded)
+
+            def wait_until_settled(sent: int) -> None:
+                deadline = time.monotonic() + 10.0
+                while time.monotonic() < deadline and not settled(sent):
+                    time.sleep(0.002)
+
             for t in threads:
                 t.start()
             for i in range(n):
                 client.sendto(i.to_bytes(4, "big"), ("127.0.0.1", proxy.port))
                 if i % 100 == 99:
-                    time.sleep(0.005)  # keep the socket buffers from overflowing
+                    # Every copy delivered both ways before the next hundred: the socket buffers
+                    # cannot overflow, however slowly a loaded machine runs the proxy.
+                    wait_until_settled(i + 1)
+            wait_until_settled(n)
+            stop.set()
             for t in threads:
                 t.join(timeout=10.0)
-            up, down = proxy.counters[UP], proxy.counters[DOWN]
     finally:
         echo.close()
         client.close()
