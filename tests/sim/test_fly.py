@@ -9,6 +9,7 @@ import itertools
 import json
 import random
 import textwrap
+from dataclasses import replace
 
 import numpy as np
 
@@ -18,6 +19,7 @@ from uavpath_mission.geo.frames import Home
 from uavpath_mission.link.client import UploadClient
 from uavpath_mission.link.fly import FlyClient
 from uavpath_mission.link.messages import Address, CommandAck, CommandLong, GlobalPositionInt
+from uavpath_mission.mission import qgc_plan
 from uavpath_mission.mission.build import MissionPolicy, build_mission
 from uavpath_mission.mission.items import Cmd, Firmware
 from uavpath_mission.sim.runner import embedded
@@ -314,3 +316,44 @@ def test_a_2d_mission_flies_and_its_track_passes_with_the_pad_legs_vertical():
     fly = json.loads(out.getvalue())["fly"]
     assert fly["landed"] and fly["validation"]["ok"], fly
     assert fly["min_solid_clearance_m"] >= 0.5 - 1e-3  # the margin of fig08
+
+
+def test_fly_refuses_a_vehicle_already_armed_instead_of_joining_its_flight(tmp_path):
+    scenario = tmp_path / "tiny.toml"
+    scenario.write_text(SMALL.format(xmax=28.0))
+    assert run_cli(["plan", str(scenario), "--out", str(tmp_path / "out")])[0] == 0
+    runner, conn = embedded(Firmware.ARDUPILOT, HOME)
+    try:
+        connect = ["--connect", f"udpout:{conn.host}:{conn.port}"]
+        assert run_cli(["upload", str(tmp_path / "out" / "tiny.plan"), *connect])[0] == 0
+        code, _, err = run_cli(["fly", *connect, "--time-limit", "2"])  # ends with the vehicle in the air
+        assert code == 1 and "time limit" in err, err
+        code, out, err = run_cli(["fly", *connect, "--scenario", str(scenario)])
+    finally:
+        runner.stop()
+    # Joined now, the track of the rest of the flight, its gaps filled with the route, would have
+    # passed for the whole flight.
+    assert code == 1 and out == ""
+    assert err == (f"error: udpout:{conn.host}:{conn.port}: the vehicle is already armed (flying, or ready to): "
+                   "fly arms it on the ground and watches the whole mission; land or disarm it first\n")
+
+
+def test_a_flight_that_never_reaches_the_goal_is_not_accepted(tmp_path):
+    scenario = tmp_path / "tiny.toml"
+    scenario.write_text(SMALL.format(xmax=28.0))
+    assert run_cli(["plan", str(scenario), "--out", str(tmp_path / "out")])[0] == 0
+    plan = qgc_plan.load(tmp_path / "out" / "tiny.plan")
+    # What a refused upload can leave on ArduPilot: home, the take-off and the speed change.
+    partial = tmp_path / "partial.plan"
+    qgc_plan.save(replace(plan, mission=plan.mission[:3]), partial)
+    runner, conn = embedded(Firmware.ARDUPILOT, HOME, speed=20.0)
+    try:
+        connect = ["--connect", f"udpout:{conn.host}:{conn.port}"]
+        assert run_cli(["upload", str(partial), *connect])[0] == 0
+        code, out, err = run_cli(["fly", *connect, "--scenario", str(scenario), "--json", "--time-limit", "30"])
+    finally:
+        runner.stop()
+    assert code == 1, err
+    assert json.loads(out)["validation"]["ok"] is True  # clear of everything, and still not the scenario
+    assert err.startswith("error: ") and "the flight missed the scenario's goal: the track came no closer than" in err
+    assert err.count("\n") == 1

@@ -162,29 +162,52 @@ def over_the_pads(track: np.ndarray, scenario: Scenario) -> np.ndarray:
 
 def check_track(track: np.ndarray, scenario: Scenario) -> dict[str, Any]:
     limits = limits_of(scenario)
-    report = validate_path(over_the_pads(track, scenario), scenario.world, limits)
+    flown = over_the_pads(track, scenario)
+    report = validate_path(flown, scenario.world, limits)
     num = {k: None if not math.isfinite(x) else round(float(x), 3) for k, x in (
         ("length_m", report.length_m), ("min_solid_clearance_m", report.min_solid_clearance_m),
-        ("min_ground_clearance_m", report.min_ground_clearance_m))}
+        ("min_ground_clearance_m", report.min_ground_clearance_m),
+        ("start_miss_m", distance_to_track(scenario.start, flown)),
+        ("goal_miss_m", distance_to_track(scenario.goal, flown)))}
     return {**num, "op_range_m": limits.op_range_m, "safety_margin_m": limits.safety_margin_m,
             "validation": {"ok": report.ok, "violations": [v.message for v in report.violations]}}
 
 
+def distance_to_track(point, track: np.ndarray) -> float:
+    """How close the track (a polyline) comes to ``point``."""
+    p = np.asarray(point, dtype=float)
+    if len(track) == 1:
+        return float(np.linalg.norm(track[0] - p))
+    a, d = track[:-1], np.diff(track, axis=0)
+    dd = np.einsum("ij,ij->i", d, d)
+    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(a + t[:, None] * d - p, axis=1)))
+
+
 def fly_problem(summary: dict[str, Any]) -> str:
-    """'' unless the validator rejected the flown track (its first violation), or the vehicle strayed
-    from its mission's route by more than the safety margin: the gaps between samples are filled
-    with that route, so past the margin the track between them is not known well enough."""
+    """'' unless the validator rejected the flown track (its first violation), the track missed the
+    scenario's start or goal, or the vehicle strayed from its mission's route, by more than the
+    safety margin: the gaps between samples are filled with that route, so past the margin the
+    track between them is not known well enough."""
     v = summary.get("validation")
     if v is None:
         return ""
+    if not v["ok"]:
+        more = f" (and {len(v['violations']) - 1} more)" if len(v["violations"]) > 1 else ""
+        return f"the flown track is not valid: {v['violations'][0]}{more}"
     off_m, margin_m = summary.get("max_offset_m", 0.0), summary["safety_margin_m"]
-    if v["ok"] and off_m > margin_m:
+    # Clear of everything but short of the goal (the partial mission a refused upload leaves
+    # behind, say): that flight did not fly the scenario.
+    for key, what in (("start_miss_m", "start"), ("goal_miss_m", "goal")):
+        miss_m = summary.get(key)
+        if miss_m is None or miss_m > margin_m:
+            shown = "?" if miss_m is None else f"{miss_m:.2f}"
+            return (f"the flight missed the scenario's {what}: the track came no closer than {shown} m to it, "
+                    f"more than the safety margin ({margin_m:g} m)")
+    if off_m > margin_m:
         return (f"the vehicle was {off_m:.2f} m off its mission's route at {summary['max_offset_at_s']:.1f} s, more "
                 f"than the safety margin ({margin_m:g} m): between its samples the flown track is not known")
-    if v["ok"]:
-        return ""
-    more = f" (and {len(v['violations']) - 1} more)" if len(v["violations"]) > 1 else ""
-    return f"the flown track is not valid: {v['violations'][0]}{more}"
+    return ""
 
 
 def fly_line(s: dict[str, Any]) -> str:

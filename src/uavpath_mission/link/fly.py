@@ -23,12 +23,20 @@ from ..mission.items import Firmware, MissionItem
 from .client import MAV_RESULT_IN_PROGRESS, MAV_RESULT_NAMES, _Client
 from .driver import Transport, run
 from .machine import Outcome
-from .messages import CommandAck, CommandLong, GlobalPositionInt, Heartbeat, Message, MissionCurrent, MissionItemReached
+from .messages import (
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    CommandAck,
+    CommandLong,
+    GlobalPositionInt,
+    Heartbeat,
+    Message,
+    MissionCurrent,
+    MissionItemReached,
+)
 from .operations import LinkOptions, Progress, _gcs_heartbeat, _kw, download_list, find_vehicle
 
 MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_MISSION_START = 400, 300
 COMMAND_NAMES = {MAV_CMD_COMPONENT_ARM_DISARM: "COMPONENT_ARM_DISARM", MAV_CMD_MISSION_START: "MISSION_START"}
-MAV_MODE_FLAG_SAFETY_ARMED = 128
 MISSION_STATE_ACTIVE, MISSION_STATE_COMPLETE = 3, 5
 HOVER_MPS = 0.2  # slower than this is holding position
 DEFAULT_HOLD_S = 3.0
@@ -193,6 +201,11 @@ def fly_mission(transport: Transport, options: LinkOptions, *, time_limit_s: flo
     """Fly the vehicle's stored mission; the track it reported, or LinkError saying why not."""
     started = time.monotonic()
     vehicle = find_vehicle(transport, options, name, fallback=Firmware.ARDUPILOT)
+    if vehicle.armed:
+        # Joined mid-flight, the track would miss what was flown before: its gaps, filled with
+        # the mission's route, would pass for a whole flight that was never watched.
+        raise LinkError(f"{name}: the vehicle is already armed (flying, or ready to): fly arms it on the ground "
+                        "and watches the whole mission; land or disarm it first")
     items = download_list(transport, vehicle, options, 0, name)
     if len(items) <= (1 if vehicle.firmware is Firmware.ARDUPILOT else 0):
         raise LinkError(f"{name}: the vehicle holds no mission to fly: upload one first")

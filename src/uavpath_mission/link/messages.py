@@ -93,6 +93,9 @@ class Address:
     target_component: int = 0
 
 
+MAV_MODE_FLAG_SAFETY_ARMED = 128  # HEARTBEAT.base_mode: the motors are armed
+
+
 @dataclass(frozen=True)
 class Heartbeat:
     addr: Address

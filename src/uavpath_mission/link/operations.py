@@ -22,6 +22,7 @@ from .machine import Machine, Outcome, Timing
 from .messages import (
     GCS_SYSTEM_ID,
     MAV_COMP_ID_MISSIONPLANNER,
+    MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_TYPE_GCS,
     Address,
     Autopilot,
@@ -56,6 +57,7 @@ class Vehicle:
     component_id: int
     autopilot: int
     firmware: Firmware
+    armed: bool = False  # in the heartbeat it was found by
 
 
 @dataclass(frozen=True)
@@ -93,7 +95,8 @@ def find_vehicle(transport: Transport, options: LinkOptions, name: str = "the li
         else:
             raise LinkError(f"{name}: the vehicle's heartbeat names autopilot {hb.autopilot}, neither ArduPilot "
                             "(3) nor PX4 (12); say which with --firmware")
-    return Vehicle(hb.addr.src_system, hb.addr.src_component, hb.autopilot, firmware)
+    return Vehicle(hb.addr.src_system, hb.addr.src_component, hb.autopilot, firmware,
+                   armed=bool(hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED))
 
 
 def transfer_budget_s(machine: Machine, timing: Timing) -> float:
