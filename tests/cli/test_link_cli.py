@@ -113,8 +113,8 @@ def mock_vehicle():
 
     runners = []
 
-    def start(firmware=Firmware.ARDUPILOT):
-        runner, conn = embedded(firmware, HOME)
+    def start(firmware=Firmware.ARDUPILOT, **kw):
+        runner, conn = embedded(firmware, HOME, **kw)
         runners.append(runner)
         return runner, f"udpout:127.0.0.1:{conn.port}"
     yield start
@@ -278,3 +278,14 @@ def test_a_file_with_nothing_to_upload_is_refused_not_verified(tmp_path, mock_ve
 def write_plan(path: Path, plan: MissionPlan) -> Path:
     path.write_text(qgc_plan.dumps(plan))
     return path
+
+
+def test_a_refused_upload_says_how_many_items_the_vehicle_may_now_hold(tmp_path, mock_vehicle):
+    from uavpath_mission.sim.faults import load_profile
+
+    _, conn = mock_vehicle(Firmware.ARDUPILOT, profile=load_profile("flaky-nack"))  # refuses item 3
+    r = cli("upload", write_plan(tmp_path / "m.plan", _plan()), "--connect", conn)
+    assert r.code == 1 and "refused the upload at mission item 3 of 4" in one_line(r.err), r
+    assert "may now hold the first 3 of 4 new items" in r.err  # items 0-2: item 3 was refused, not stored
+    r = cli("download", "--connect", conn, "-o", tmp_path / "back.plan", "--json")
+    assert r.code == 0 and json.loads(r.out)["items"]["mission"] == 3, r

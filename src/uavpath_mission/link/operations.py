@@ -195,8 +195,11 @@ def _vehicle_gave_up(outcome: Outcome) -> bool:
 def _holds(outcome: Outcome, total: int, vehicle: Vehicle) -> str:
     if vehicle.firmware is Firmware.PX4:
         return "PX4 swaps a mission in only when it is complete, so the vehicle should still hold its old one"
+    stored = outcome.sent_items
+    if outcome.result not in (None, MissionResult.ACCEPTED, MissionResult.OPERATION_CANCELLED) and stored:
+        stored -= 1  # an error ACK answers the item just sent: that one was refused, not stored
     return (f"ArduPilot stores items as they arrive, so the vehicle may now hold the first "
-            f"{outcome.sent_items} of {total} new items and the rest of its old mission: download it to check")
+            f"{stored} of {total} new items and the rest of its old mission: download it to check")
 
 
 def compare(sent: tuple[MissionItem, ...], back: tuple[MissionItem, ...], firmware: Firmware, list_name: str) -> str:
