@@ -75,6 +75,16 @@ def test_json_summary_has_every_documented_key(small):
     assert err == ""  # no progress bar when stderr is not a terminal
 
 
+def test_apf_convergence_is_a_cost_history_in_strict_json(small):
+    # APF has a path only when it stops: null until then, its path's cost at the end (it used to
+    # report the distance left to the goal there, which compare drew as a cost).
+    code, out, err = run_cli("plan", str(small), "--json", "--algorithm", "apf")
+    assert code == 0, err
+    s = json.loads(out, parse_constant=lambda c: pytest.fail(f"not JSON: {c}"))
+    assert s["convergence"][-1] == pytest.approx(s["cost"], rel=1e-12)
+    assert all(c is None for c in s["convergence"][:-1]) and len(s["convergence"]) == s["iterations"]
+
+
 def test_options_override_the_scenario(small):
     # PSO spends exactly population x (iterations + 1) evaluations (BOA's throws add a varying number).
     code, out, _ = run_cli("plan", str(small), "--json", "--algorithm", "pso", "--iterations", "5", "--population", "6",

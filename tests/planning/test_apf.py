@@ -53,7 +53,9 @@ def test_open_world_goes_straight_to_the_goal():
     assert r.path[0].tolist() == start.tolist() and r.path[-1].tolist() == goal.tolist()
     assert r.breakdown.length_m == pytest.approx(np.linalg.norm(goal - start), rel=1e-6)
     assert len(r.path) == 2  # the straight descent simplifies to one leg
-    assert r.history[-1] == 0.0 and np.all(np.diff(r.history) <= 0.0)
+    # A cost history like every planner's: APF has a path only when it stops.
+    assert len(r.history) == r.iterations >= 1
+    assert np.all(np.isnan(r.history[:-1])) and r.history[-1] == r.breakdown.cost
     assert r.evaluations == pytest.approx(np.linalg.norm(goal - start) / ApfParams().step_m, abs=2)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -27,10 +28,14 @@ def comparison_figure(target: Path, scenario: Scenario, runs: dict[str, list[dic
             continue
         h = np.array([r["history"][:n] for r in rs])
         evals = np.median([r["evaluations"] for r in rs]) * np.arange(1, n + 1) / n
-        med = np.median(h, axis=0)
-        (line,) = ax_c.plot(evals, med, label=f"{name} (median of {len(rs)})")
-        ax_c.fill_between(evals, np.percentile(h, 25, axis=0), np.percentile(h, 75, axis=0),
-                          color=line.get_color(), alpha=0.2)
+        # NaN where a planner had no path yet: APF has one only when it stops, so it is a point.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # the all-NaN columns
+            med, q25, q75 = np.nanmedian(h, axis=0), np.nanpercentile(h, 25, axis=0), np.nanpercentile(h, 75, axis=0)
+        single = np.count_nonzero(np.isfinite(med)) == 1
+        label = f"{name} ({'final path, ' if single else ''}median of {len(rs)})"
+        (line,) = ax_c.plot(evals, med, marker="o" if single else None, label=label)
+        ax_c.fill_between(evals, q25, q75, color=line.get_color(), alpha=0.2)
         best = min(rs, key=lambda r: r["cost"])
         ax_p.plot(best["path"][:, 0], best["path"][:, 1], "-o", ms=3, color=line.get_color(),
                   label=f"{name}, seed {best['seed']}: {best['length_m']:.2f} m")

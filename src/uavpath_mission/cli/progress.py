@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import TextIO
 
 WIDTH = 30
@@ -19,7 +20,8 @@ class ProgressBar:
             return
         filled = int(WIDTH * done / max(total, 1))
         bar = "#" * filled + "." * (WIDTH - filled)
-        self.stream.write(f"\r{self.label} [{bar}] {done}/{total}  best cost {best:.3f}")
+        shown = f"{best:.3f}" if math.isfinite(best) else "-"  # APF has no path until it stops
+        self.stream.write(f"\r{self.label} [{bar}] {done}/{total}  best cost {shown}")
         self.stream.flush()
         self.shown = True
 

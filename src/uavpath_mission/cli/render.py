@@ -34,7 +34,8 @@ def plan_summary(scenario: Scenario, result: PlanResult, report: ValidationRepor
         "runtime_s": round(runtime_s, 4),
         "iterations": result.iterations,
         "evaluations": result.evaluations,
-        "convergence": [float(c) for c in result.history],
+        # null where a planner had no path yet (APF until it stops)
+        "convergence": [float(c) if math.isfinite(c) else None for c in result.history],
         "validation": {
             "ok": report.ok,
             "violations": [v.message for v in report.violations],

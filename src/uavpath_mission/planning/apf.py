@@ -8,9 +8,10 @@ normalised force and stops at the goal, when stuck in a local minimum, or at ``m
 * **Iterations.** One iteration is ``ceil(max_steps / stop.max_iters)`` descent steps, so the
   termination's iteration count only sets how often the progress bar and the wall-clock limit
   are checked: the step cap is ``max_steps`` (and the evaluation budget, if any).
-* **History.** ``history[i]`` is the smallest distance to the goal (the arrival point) reached
-  after iteration ``i``, in metres: non-increasing, and 0 once the goal is reached (the path
-  then ends exactly there). It is what the progress bar shows as "best".
+* **History.** As for every planner, ``history[i]`` is the best cost (Eq. 21) after iteration
+  ``i``. APF has a path only when it stops: every entry is NaN but the last, the cost of the
+  path it returns. (It used to hold the distance left to the goal, which ``compare`` then drew
+  on the cost axis beside the other planners' costs.) The progress bar gets NaN too.
 * **Evaluations** are force evaluations, one per step.
 """
 
@@ -82,7 +83,8 @@ class ApfPlanner:
         best[0] = float(np.linalg.norm(arrival - departure))
         n_iters = max(1, stop.max_iters)
         per_iter = max(1, math.ceil(prm.max_steps / n_iters))
-        history = np.zeros(n_iters)
+        # The descent records the distance left to the goal per iteration: its own bookkeeping.
+        to_goal_m = np.zeros(n_iters)
         run = {"state": APF_RUNNING, "k": 0, "iters": 0}
 
         def step(it0: int, n: int) -> float | None:
@@ -90,14 +92,12 @@ class ApfPlanner:
             if run["state"] != APF_RUNNING or run["k"] >= prm.max_steps:
                 return None  # reached, stuck or out of steps: nothing left to run
             state, k, iters = apf_descend(
-                traj, best, run["k"], history, run["iters"], n, per_iter, prm.max_steps, arrival,
+                traj, best, run["k"], to_goal_m, run["iters"], n, per_iter, prm.max_steps, arrival,
                 prm.zeta, prm.d_star_m, prm.eta, prm.influence_m, prm.goal_shield_m, prm.step_m,
                 prm.goal_tol_m, prm.window, prm.min_progress_m, prm.force_eps, planar,
                 problem.lo, problem.hi, problem.arrays)
             run.update(state=int(state), k=int(k), iters=run["iters"] + int(iters))
-            if state == APF_REACHED:
-                history[run["iters"] - 1] = 0.0
-            return float(history[run["iters"] - 1]) if run["iters"] else float(best[0])
+            return math.nan  # no path, so no cost, until the descent stops
 
         run_chunked(step, stop, progress, per_iter, lambda: run["k"])
         state, k, iters = run["state"], run["k"], run["iters"]
@@ -115,7 +115,11 @@ class ApfPlanner:
             parts.append(problem.tail[1:])
         path = np.ascontiguousarray(np.vstack(parts))
 
+        history = np.full(iters, math.nan)
         result = finish(problem, path, history, iters, k, self.name, asdict(prm))
+        if iters:
+            history[-1] = result.breakdown.cost
+            result = replace(result, history=history)
         if reached:
             return result
         if state == APF_STUCK:
