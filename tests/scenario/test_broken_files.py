@@ -31,7 +31,7 @@ TOP_KEYS = {"name", "description", "dimensions", "altitude_m", "start", "goal", 
 HOME_KEYS = {"lat_deg", "lon_deg", "alt_amsl_m"}
 BOUNDS_KEYS = {"min", "max"}
 VEHICLE_KEYS = {"op_range_m", "max_leg_m", "cruise_speed_mps", "climb_rate_mps", "descent_rate_mps",
-                "safety_margin_m", "min_agl_m", "max_agl_m"}
+                "safety_margin_m", "min_agl_m", "max_agl_m", "rtl_alt_m"}
 PLANNER_KEYS = {"algorithm", "population", "iterations", "max_waypoints", "w1", "w2", "seed"}
 OBSTACLE_KEYS = {
     "sphere": {"type", "name", "center", "radius_m"},
@@ -150,7 +150,8 @@ def valid_scenarios(draw, dims: int | None = None, min_obstacles: int = 0, min_p
         for key, strategy in (("safety_margin_m", num(0.0, 2.0)), ("min_agl_m", num(0.0, 2.0)),
                               ("max_agl_m", num(30.0, 300.0)), ("op_range_m", num(100.0, 1e5)),
                               ("max_leg_m", num(1.0, 200.0)), ("cruise_speed_mps", num(0.5, 40.0)),
-                              ("climb_rate_mps", num(0.5, 10.0)), ("descent_rate_mps", num(0.5, 10.0))):
+                              ("climb_rate_mps", num(0.5, 10.0)), ("descent_rate_mps", num(0.5, 10.0)),
+                              ("rtl_alt_m", num(0.0, 200.0))):
             if draw(st.booleans()):
                 v[key] = draw(strategy)
         data["vehicle"] = v
@@ -297,6 +298,7 @@ def m_vehicle_size(draw, data, dims):
     choices = [(("vehicle", k), OPEN_ZERO) for k in ("op_range_m", "max_leg_m", "cruise_speed_mps", "climb_rate_mps",
                                                      "descent_rate_mps", "max_agl_m")]
     choices += [(("vehicle", k), CLOSED_ZERO) for k in ("safety_margin_m", "min_agl_m")]
+    choices.append((("vehicle", "rtl_alt_m"), st.one_of(CLOSED_ZERO, num(10_000.001, 1e6))))  # [0, 10000] m
     return _set_one(draw, data, choices)
 
 

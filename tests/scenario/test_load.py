@@ -205,6 +205,7 @@ def test_defaults_when_vehicle_and_planner_are_omitted(tmp_path, dims):
     assert v.safety_margin_m == 1.0
     assert v.min_agl_m == 0.0
     assert v.max_agl_m == 120.0
+    assert v.rtl_alt_m is None  # the firmware's own default, chosen at export
     p = s.planner
     assert (p.algorithm, p.population, p.iterations, p.max_waypoints, p.w1, p.w2, p.seed) == (
         "boa", 50, 300, 5, 3.0, 2.0, 1)
@@ -223,6 +224,14 @@ def test_partial_vehicle_table_keeps_other_defaults(tmp_path):
     assert s.vehicle.safety_margin_m == 1.0 and s.vehicle.op_range_m == 5000.0
     assert s.planner == PlannerConfig(seed=42)
     assert s.planner.population == 50
+
+
+@pytest.mark.parametrize("value", [0, 12, 42.5, 10000.0])
+def test_the_vehicles_rtl_return_altitude_is_read_in_metres(tmp_path, value):
+    data = minimal(3)
+    data["vehicle"] = {"rtl_alt_m": value}
+    s = load_scenario(write(tmp_path, data))
+    assert s.vehicle == Vehicle(rtl_alt_m=float(value)) and isinstance(s.vehicle.rtl_alt_m, float)
 
 
 def test_empty_vehicle_and_planner_tables_give_defaults(tmp_path):
@@ -398,6 +407,11 @@ ERROR_CASES = [
       id="negative-margin"),
     E(3, setter("vehicle", "min_agl_m", -1.0), "vehicle.min_agl_m", -1.0, "must be >= 0", id="negative-min-agl"),
     E(3, setter("vehicle", "max_agl_m", 0.0), "vehicle.max_agl_m", 0.0, "must be > 0", id="zero-max-agl"),
+    E(3, setter("vehicle", "rtl_alt_m", -5.0), "vehicle.rtl_alt_m", -5.0, "must be >= 0", id="negative-rtl-alt"),
+    E(3, setter("vehicle", "rtl_alt_m", 10000.5), "vehicle.rtl_alt_m", 10000.5, "must be <= 10000",
+      id="rtl-alt-too-high"),
+    E(2, setter("vehicle", "rtl_alt_m", "15"), "vehicle.rtl_alt_m", "15", "must be a number", id="rtl-alt-string"),
+    E(3, setter("vehicle", "rtl_alt_m", True), "vehicle.rtl_alt_m", True, "must be a number", id="rtl-alt-bool"),
     E(3, setter("vehicle", "max_agl_m", 0.5), "vehicle.max_agl_m", 0.5, "above min_agl_m and safety_margin_m",
       id="max-agl-below-margin"),
     E(3, lambda d: d["vehicle"].update(min_agl_m=50.0), "vehicle.max_agl_m", 40.0, "above min_agl_m",

@@ -34,6 +34,7 @@ MAX_POPULATION = 100_000
 MAX_ITERATIONS = 1_000_000
 MAX_WAYPOINTS = 200
 MAX_SEED = 2**63 - 1
+MAX_RTL_ALT_M = 10_000.0  # the same cap as --takeoff-alt
 # A start or goal this close below the ground counts as standing on it: Gaussian peaks never
 # fall exactly to zero, so a pad at z = 0 sits a few nanometres "under" a distant peak's tail.
 ON_GROUND_TOLERANCE_M = 1e-3
@@ -145,6 +146,7 @@ def _vehicle(f: Fields) -> Vehicle:
         safety_margin_m=f.number("safety_margin_m", d.safety_margin_m, min=0.0),
         min_agl_m=f.number("min_agl_m", d.min_agl_m, min=0.0),
         max_agl_m=f.number("max_agl_m", d.max_agl_m, min=0.0, min_open=True),
+        rtl_alt_m=f.optional_number("rtl_alt_m", min=0.0, max=MAX_RTL_ALT_M),
     )
     if v.max_agl_m <= max(v.min_agl_m, v.safety_margin_m):
         raise f.fail("max_agl_m", "must be above min_agl_m and safety_margin_m", v.max_agl_m)

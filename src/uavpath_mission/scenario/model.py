@@ -20,6 +20,9 @@ class Vehicle:
     safety_margin_m: float = 1.0  # kept from every solid, and from the ground
     min_agl_m: float = 0.0
     max_agl_m: float = 120.0
+    # The autopilot's RTL return altitude above where it armed (ArduPilot RTL_ALT, PX4
+    # RTL_RETURN_ALT, in metres); None: the firmware's default (mission.route.DEFAULT_RTL_ALT_M).
+    rtl_alt_m: float | None = None
 
 
 @dataclass(frozen=True)
