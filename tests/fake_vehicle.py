@@ -65,6 +65,7 @@ class FakeVehicle:
         self.home, self.home_result, self.home_delay_s = home, home_result, home_delay_s
         self.home_due_s = None
         self.home_requests = 0
+        self.heard = []  # every message for us, in the order it came
 
     @property
     def deadline_s(self):
@@ -82,6 +83,7 @@ class FakeVehicle:
     def receive(self, m, now):
         if self.silent or m.addr.target_system not in (0, self.sysid):
             return []
+        self.heard.append(m)
         to = self._to(m)
         if isinstance(m, MissionCount):
             if self.rx is None:

@@ -262,6 +262,34 @@ def test_a_vehicle_that_does_not_send_its_home_downloads_with_home_unknown(tmp_p
                                "the home row; -o FILE.plan keeps what was downloaded)")
 
 
+@pytest.mark.parametrize("autopilot, stored", [("px4", 3), ("ardupilot", 0), ("ardupilot", 3)])
+def test_the_home_is_asked_for_beside_the_list_downloads_not_after_them(tmp_path, autopilot, stored):
+    """PX4 is asked before its mission is read and an empty ArduPilot before its fence, so the wait
+    for a home that never comes overlaps the transfers; an ArduPilot mission's item 0 is its home,
+    so that vehicle is not asked at all."""
+    from fake_vehicle import AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4, FakeVehicle, make_items, run_vehicle_over_udp
+
+    from uavpath_mission.link.messages import CommandLong, MissionRequestList
+    from uavpath_mission.sim.ports import free_udp_port
+
+    port = free_udp_port()
+    fake = FakeVehicle(atomic=autopilot == "px4", stored={0: make_items(stored)})
+    v = run_vehicle_over_udp(f"udpin:127.0.0.1:{port}", fake,
+                             autopilot=AUTOPILOT_PX4 if autopilot == "px4" else AUTOPILOT_ARDUPILOT)
+    try:
+        r = cli("download", "--connect", f"udpout:127.0.0.1:{port}", "-o", tmp_path / "x.plan")
+    finally:
+        v.stop()
+    assert r.code == 0, r
+    asked = [i for i, m in enumerate(fake.heard) if isinstance(m, CommandLong) and m.command == 512]
+    lists_before = {m.mission_type for m in fake.heard[:asked[0] if asked else None]
+                    if isinstance(m, MissionRequestList)}
+    if (autopilot, stored) == ("ardupilot", 3):
+        assert not asked and lists_before == {0, 1, 2}
+    else:
+        assert lists_before == ({0} if autopilot == "ardupilot" else set()), fake.heard
+
+
 @pytest.mark.parametrize("firmware", [Firmware.ARDUPILOT, Firmware.PX4])
 def test_a_file_with_nothing_to_upload_is_refused_not_verified(tmp_path, mock_vehicle, firmware):
     _, conn = mock_vehicle(firmware)

@@ -15,6 +15,7 @@ from uavpath_mission.link.client import (
     HomeClient,
     SetCurrentClient,
     UploadClient,
+    home_wait_s,
 )
 from uavpath_mission.link.machine import Timing
 from uavpath_mission.link.messages import (
@@ -400,12 +401,29 @@ def test_home_is_read_with_request_message_242():
 
 
 def test_home_that_comes_after_the_ack_and_after_a_resend():
-    # accepted at once, HOME_POSITION 2 s later: the ack is no reason to stop waiting or resending
-    vehicle = FakeVehicle(home=HOME_AT, home_result=0, home_delay_s=2.0)
-    client = HomeClient(timing=Timing(timeout_s=1.5, retries=5))
+    # accepted at once, HOME_POSITION 0.6 s later: the ack is no reason to stop waiting or resending
+    timing = Timing()
+    vehicle = FakeVehicle(home=HOME_AT, home_result=0, home_delay_s=0.6)
+    client = HomeClient(timing=timing)
     t = run(client, vehicle)
     assert client.outcome.ok and client.outcome.home == HOME_AT
-    assert vehicle.home_requests == 2 and t == pytest.approx(2.02)  # asked at 0 and 1.5, sent at 2.01
+    assert t == pytest.approx(0.01 + 0.6 + 0.01)  # asked at 0, due at the vehicle 0.6 s after it heard it
+    resends = int(t / timing.item_timeout_s)  # one a timed-out try, up to the answer
+    assert vehicle.home_requests == 1 + resends and resends >= 2
+
+
+def test_home_request_is_timed_as_a_requested_item_not_as_a_command():
+    # A vehicle that never answers (MAVSDK's autopilot server) must not cost the command timeout
+    # x the retries (9 s at the defaults): the tries are item timeouts, 1.5 s in all.
+    timing = Timing()
+    client = HomeClient(timing=timing)
+    t = run(client, FakeVehicle())
+    assert not client.outcome.ok and t == pytest.approx(home_wait_s(timing))
+    assert home_wait_s(timing) == pytest.approx((timing.retries + 1) * timing.item_timeout_s)
+    # a home later than that is not waited for: it is not known, never made up
+    late = FakeVehicle(home=HOME_AT, home_result=0, home_delay_s=home_wait_s(timing) + 0.5)
+    client = HomeClient(timing=timing)
+    assert run(client, late) == pytest.approx(home_wait_s(timing)) and client.outcome.home is None
 
 
 def test_an_unrequested_home_position_is_taken_but_not_from_another_vehicle():
@@ -429,10 +447,11 @@ def test_home_refused_ends_at_once_without_a_home(result, name):
 
 @pytest.mark.parametrize("vehicle", [FakeVehicle(), FakeVehicle(home_result=0)], ids=["silent", "acks-but-no-home"])
 def test_home_not_sent_ends_not_ok_after_the_retries(vehicle):
-    client = HomeClient(timing=Timing(timeout_s=0.5, retries=3))
+    timing = Timing(timeout_s=0.5, item_timeout_s=0.3, retries=3)
+    client = HomeClient(timing=timing)
     t = run(client, vehicle)
     assert not client.outcome.ok and client.outcome.home is None
-    assert t == pytest.approx(2.0) and vehicle.home_requests == 4  # 1 + 3 retries, each 0.5 s
+    assert t == pytest.approx(4 * 0.3) and vehicle.home_requests == 4  # 1 + 3 retries, each an item timeout
     assert client.outcome.message == ("no answer from the vehicle after 4 tries while waiting for HOME_POSITION "
                                       "after REQUEST_MESSAGE 242")
 

@@ -9,7 +9,7 @@ import pytest
 from uavpath_mission.errors import InputError, LinkError
 from uavpath_mission.link import messages as m
 from uavpath_mission.link.connections import parse_connection, to_mavsdk_url
-from uavpath_mission.link.driver import run, wait_for_vehicle
+from uavpath_mission.link.driver import run, start, wait_for_vehicle
 from uavpath_mission.link.machine import Outcome
 from uavpath_mission.link.pymavlink_transport import PymavlinkTransport
 from uavpath_mission.link.signing import signing_key
@@ -360,6 +360,49 @@ def test_driver_reads_a_deadline_that_grows_with_the_transfer():
     out = run(machine, FakeTransport(clock), clock=clock, deadline_s=lambda mc: min(3.0, 1.0 + len(mc.polls)),
               heartbeat=None)
     assert not out.ok and clock.t == pytest.approx(103.0)  # a budget read once would have ended at 101.0
+
+
+class Listener:
+    """Sends a COMMAND_LONG at start and every 0.3 s; done on a HOME_POSITION; records what it heard."""
+
+    def __init__(self):
+        self.done, self.outcome, self.deadline_s, self.heard, self.polls = False, None, None, [], []
+
+    def _ask(self, now_s):
+        self.deadline_s = now_s + 0.3
+        return [m.CommandLong(GCS, command=512, params=(242.0,) + (0.0,) * 6)]
+
+    def start(self, now_s):  # as the clients' start: a second call sends nothing
+        return [] if self.deadline_s is not None else self._ask(now_s)
+
+    def receive(self, message, now_s):
+        self.heard.append((now_s, message))
+        if isinstance(message, m.HomePosition):
+            self.done, self.outcome, self.deadline_s = True, Outcome(ok=True, message="home"), None
+        return []
+
+    def poll(self, now_s):
+        self.polls.append(now_s)
+        return self._ask(now_s)
+
+
+def test_driver_runs_machines_beside_the_one_it_drives():
+    """A machine beside (the home request during a download) hears everything and is polled at its
+    deadlines, but does not end the run; run again on its own, it goes on where it was."""
+    clock = FakeClock()
+    home = m.HomePosition(VEHICLE, 1, 2, 3)
+    t = FakeTransport(clock, [(100.4, m.MissionCurrent(VEHICLE, seq=0)), (101.7, m.MissionAck(VEHICLE, 0)),
+                              (102.05, home)])
+    main, side = Pinger(), Listener()
+    start(side, t, clock=clock)
+    out = run(main, t, clock=clock, deadline_s=10.0, heartbeat=None, beside=[side])
+    assert out.ok and not side.done and clock.t == pytest.approx(101.7)
+    assert side.polls == pytest.approx([100.3, 100.6, 100.9, 101.2, 101.5])
+    assert [type(msg) for _, msg in side.heard] == [m.MissionCurrent, m.MissionAck]  # every message, main's too
+    assert len([msg for _, msg in t.sent if isinstance(msg, m.CommandLong)]) == 1 + 5
+    out = run(side, t, clock=clock, deadline_s=10.0, heartbeat=None)  # start again: nothing new sent
+    assert out.ok and side.polls[-1] == pytest.approx(101.8) and clock.t == pytest.approx(102.05)
+    assert len([msg for _, msg in t.sent if isinstance(msg, m.CommandLong)]) == 1 + 6
 
 
 def test_the_download_budget_counts_the_items_the_vehicle_announced():

@@ -322,6 +322,10 @@ def test_download_and_clear(vehicle, tmp_path):
     assert run.summary["items"] == {"mission": len(sent), "fence": 0, "rally": 0}
     back = qgc_plan.load(target)
     assert same(back.mission, sent)
+    # MAVSDK's server never answers the home request: home stays unknown, and at the defaults that
+    # silence costs at most what is left of the request's 1.5 s beside the transfers (it was a 9 s
+    # wait after them), on top of up to 1 s for the first heartbeat
+    assert not back.home_known and run.seconds < 6.0, run.seconds
 
     run = cli("clear", "--connect", vehicle.conn, "--firmware", "px4", "--json")
     assert run.code == 0, run.err

@@ -335,6 +335,11 @@ class SetCurrentClient(_Client):
         return f"COMMAND_ACK or MISSION_CURRENT {self.seq} after DO_SET_MISSION_CURRENT"
 
 
+def home_wait_s(timing: Timing) -> float:
+    """The longest a home request waits: ``retries + 1`` tries of ``item_timeout_s`` (see HomeClient)."""
+    return (timing.retries + 1) * timing.item_timeout_s
+
+
 class HomeClient(_Client):
     """Read the vehicle's home: ``outcome.home`` is the HOME_POSITION it sent.
 
@@ -342,7 +347,16 @@ class HomeClient(_Client):
     from the target ends it, asked for or not (PX4 also streams it). A COMMAND_ACK ACCEPTED or
     IN_PROGRESS is not progress: the retry count goes on, so a vehicle that acks but has no home to
     send (ArduPilot before its first fix) ends not ok after the retries; any other result ends it at
-    once, not ok (an old firmware's UNSUPPORTED)."""
+    once, not ok (an old firmware's UNSUPPORTED).
+
+    It is timed as a requested mission item, not as a command: ``item_timeout_s`` per try, so it
+    ends by ``home_wait_s(timing)`` (1.5 s at the defaults, not 9 s). ArduPilot and PX4 send the
+    message as they handle the request, with its ACK, so an answer comes within one round trip or
+    was lost; a vehicle that never answers (MAVSDK's autopilot server, an old firmware) must not
+    add the command timeout x the retries to every download."""
+
+    def _timeout(self) -> float:
+        return self.timing.item_timeout_s
 
     def _on(self, m: Message, now_s: float) -> list[Message]:
         if isinstance(m, HomePosition):

@@ -3,7 +3,7 @@
 A machine owns no socket and no clock. The driver feeds it what arrived and the time, and
 sends what it returns:
 
-    out = machine.start(now_s)             # first messages (e.g. MISSION_COUNT)
+    out = machine.start(now_s)             # first messages (e.g. MISSION_COUNT); again: [] (the clients)
     out = machine.receive(message, now_s)  # a message from the link (ignored if not for us)
     out = machine.poll(now_s)              # call at ``machine.deadline_s`` or later: retries, timeouts
     machine.done                           # True once finished, successfully or not

@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 from ..errors import InputError, LinkError
 from ..mission.convert import for_firmware
 from ..mission.items import Firmware, MissionItem, MissionPlan, MissionType, count_problem, wire_problem
 from .client import ClearClient, DownloadClient, HomeClient, UploadClient
-from .driver import Transport, run, wait_for_vehicle
+from .driver import Transport, run, start, wait_for_vehicle
 from .machine import Machine, Outcome, Timing
 from .messages import (
     GCS_SYSTEM_ID,
@@ -108,9 +108,10 @@ def transfer_budget_s(machine: Machine, timing: Timing) -> float:
     return 30.0 + per_item_s * (4 + n_items)
 
 
-def _drive(machine: Machine, transport: Transport, options: LinkOptions, on_progress=None) -> Outcome:
+def _drive(machine: Machine, transport: Transport, options: LinkOptions, on_progress=None,
+           beside: Sequence[Machine] = ()) -> Outcome:
     return run(machine, transport, deadline_s=lambda m: transfer_budget_s(m, options.timing),
-               heartbeat=_gcs_heartbeat(options), on_progress=on_progress)
+               heartbeat=_gcs_heartbeat(options), on_progress=on_progress, beside=beside)
 
 
 def _kw(vehicle: Vehicle, options: LinkOptions, mission_type: int) -> dict:
@@ -123,11 +124,11 @@ LISTS = (("mission", MissionType.MISSION), ("fence", MissionType.FENCE), ("rally
 
 
 def download_list(transport: Transport, vehicle: Vehicle, options: LinkOptions, mission_type: int,
-                  name: str = "the link") -> tuple[MissionItem, ...]:
+                  name: str = "the link", beside: Sequence[Machine] = ()) -> tuple[MissionItem, ...]:
     for attempt in range(TRANSFER_ATTEMPTS):
         if attempt:
             time.sleep(options.timing.timeout_s)  # let the vehicle's own transfer time out first
-        outcome = _drive(DownloadClient(**_kw(vehicle, options, mission_type)), transport, options)
+        outcome = _drive(DownloadClient(**_kw(vehicle, options, mission_type)), transport, options, beside=beside)
         if outcome.ok or not _vehicle_gave_up(outcome):
             break
     if not outcome.ok:
@@ -227,23 +228,36 @@ def _near(a: float, b: float, tol: float) -> bool:
 def download_plan(transport: Transport, options: LinkOptions = LinkOptions(), *, name: str = "the link"
                   ) -> tuple[Vehicle, dict[str, tuple[MissionItem, ...]], HomePosition | None]:
     """The vehicle, its three lists, and its home when the mission does not hold it (PX4 keeps home
-    out of its mission; an empty ArduPilot mission has no item 0): then asked for with
-    ``read_home``, None if the vehicle does not say. ArduPilot's item 0 is its home already, so a
-    vehicle with a mission is not asked (the caller reads home from the item)."""
+    out of its mission; an empty ArduPilot mission has no item 0), else None; ArduPilot's item 0 is
+    its home already, so a vehicle with a mission is not asked (the caller reads home from the item).
+
+    The home is asked for (``HomeClient``) as soon as it is known to be needed, and the request runs
+    beside the list transfers: from the start for PX4, after an empty mission for ArduPilot. So a
+    vehicle that never answers costs what is left of ``home_wait_s`` once the lists are in, not a
+    wait of its own after them. A home not read is not known, never an error, and never made up."""
     vehicle = find_vehicle(transport, options, name)
-    lists = {n: download_list(transport, vehicle, options, t, name) for n, t in LISTS}
     home = None
-    if vehicle.firmware is not Firmware.ARDUPILOT or not lists["mission"]:
-        home = read_home(transport, vehicle, options)
-    return vehicle, lists, home
+    lists: dict[str, tuple[MissionItem, ...]] = {}
+    for list_name, mission_type in LISTS:
+        if home is None and _needs_home(vehicle, lists):
+            home = HomeClient(**_kw(vehicle, options, 0))
+            start(home, transport)
+        lists[list_name] = download_list(transport, vehicle, options, mission_type, name,
+                                         beside=() if home is None else (home,))
+    if home is None:  # an ArduPilot vehicle with a mission
+        return vehicle, lists, None
+    # Then what is left of the request's own schedule (it ends by home_wait_s from its start; a
+    # second start is a no-op for the clients, so run() just goes on with it).
+    outcome = home.outcome if home.done else _drive(home, transport, options)
+    return vehicle, lists, outcome.home if outcome.ok else None
 
 
-def read_home(transport: Transport, vehicle: Vehicle, options: LinkOptions = LinkOptions()) -> HomePosition | None:
-    """The vehicle's HOME_POSITION (asked for with MAV_CMD_REQUEST_MESSAGE), or None when it
-    refuses, has none to send, or stays silent for ``timing.timeout_s`` x (``retries`` + 1): a home
-    not read is not known, never an error, and never made up."""
-    outcome = _drive(HomeClient(**_kw(vehicle, options, 0)), transport, options)
-    return outcome.home if outcome.ok else None
+def _needs_home(vehicle: Vehicle, lists: dict[str, tuple[MissionItem, ...]]) -> bool:
+    """Whether the vehicle must be asked for its home, given the lists downloaded so far: not for
+    ArduPilot until its mission is known to be empty (item 0 is its home)."""
+    if vehicle.firmware is not Firmware.ARDUPILOT:
+        return True
+    return "mission" in lists and not lists["mission"]
 
 
 def clear(transport: Transport, options: LinkOptions = LinkOptions(), *, name: str = "the link") -> Vehicle:
