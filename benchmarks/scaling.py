@@ -20,6 +20,16 @@ Paths: what a planner's population looks like mid-search, ``P`` paths from (5, 5
 (95, 95, 95) whose ``K`` intermediate points are the straight line's plus uniform jitter of
 +-20 m on each axis, clipped to the cube. They cross the whole cube, so they pass near and
 through spheres: the tables give the solids entered per path.
+
+A second workload, the **growing map**, keeps what a path meets the same and lets only the count
+grow: the spheres keep the 10-sphere radius (13.9 m) and the density (11.3 % of the volume),
+and the cube grows with the count (side ``100 (n / 10)**(1/3)`` m: 464 m for 1000 spheres), as a
+bigger map of the same kind of clutter would. The same paths cross its central 100 m cube. The
+first workload adds finer clutter as it adds obstacles (at 1000 spheres a path enters ~13x as
+many, and the spheres near it grow as ``n**(1/3)``), so its per-leg cost cannot stay flat
+whatever the broad phase; this one shows what the count alone costs. With so few spheres near a
+path, one random world says little, so each count is timed on ``MAP_WORLDS`` worlds and the
+mean cost over them is reported.
 """
 
 from __future__ import annotations
@@ -59,6 +69,22 @@ def sphere_world(n: int, seed: int = 1):
     spheres = tuple(Sphere(tuple(rng.uniform(0.0, SIDE_M, 3)), r) for _ in range(n))
     world = World(3, (0.0, 0.0, 0.0), (SIDE_M, SIDE_M, SIDE_M), spheres)
     return world, world.compile(0.0)._replace(terrain_on=0.0)
+
+
+MAP_COUNTS = (10, 100, 1000, 10000)
+MAP_WORLDS = 5
+
+
+def map_side_m(n: int) -> float:
+    return SIDE_M * (n / MAP_COUNTS[0]) ** (1.0 / 3.0)
+
+
+def map_world(n: int, seed: int):
+    """The growing map: ``n`` spheres of the 10-sphere radius in a cube of ``map_side_m(n)``."""
+    rng = np.random.default_rng(seed)
+    side, r = map_side_m(n), sphere_radius_m(MAP_COUNTS[0])
+    spheres = tuple(Sphere(tuple(rng.uniform(0.0, side, 3)), r) for _ in range(n))
+    return World(3, (0.0, 0.0, 0.0), (side, side, side), spheres).compile(0.0)._replace(terrain_on=0.0)
 
 
 def corridor_paths(n_paths: int, k: int, seed: int = 2) -> np.ndarray:
@@ -131,6 +157,31 @@ def _time_row(n: int, k: int, repeats: int) -> dict:
     return row
 
 
+def _map_rows(k: int, repeats: int) -> list[dict]:
+    """The growing map at K inner points: per count, the mean over the worlds of the shipped
+    kernel's µs per path (each the median of ``repeats``), timed world by world in turn."""
+    paths0 = corridor_paths(200, k)
+    rows = []
+    for n in MAP_COUNTS:
+        paths = np.ascontiguousarray(paths0 + 0.5 * (map_side_m(n) - SIDE_M))
+        times, entered, grid = [], [], "none"
+        for seed in range(1, MAP_WORLDS + 1):
+            plain = map_world(n, seed)
+            shipped = with_broad_phase(plain, 3) if broad_phase_pays(plain) else plain
+            out, ref = np.empty(len(paths)), np.empty(len(paths))
+            times.append(median_s(lambda: batch_cost(paths, shipped, PARAMS, out), repeats) / len(paths) * 1e6)
+            batch_cost(paths, plain, PARAMS, ref)
+            assert np.array_equal(out, ref), (n, k, seed)
+            terms = np.empty((len(paths), N_TERMS))
+            batch_terms(paths, plain, PARAMS, terms)
+            entered.append(float(terms[:, TERM_SOLID_COUNT].mean()))
+            if shipped is not plain:
+                grid = f"{'x'.join(str(v) for v in shipped.grid_n)} of {shipped.grid_cell_m[0]:.0f} m"
+        rows.append({"n": n, "k": k, "shipped": statistics.fmean(times), "entered": statistics.fmean(entered),
+                     "spread": (min(times), max(times)), "grid_n": grid})
+    return rows
+
+
 def _plot(rows: list[dict], path: Path) -> None:
     import matplotlib
 
@@ -180,6 +231,24 @@ def main() -> None:
     for r in rows:
         lines.append(f"| {r['k']} | {r['n']} | {sphere_radius_m(r['n']):.2f} | {r['entered']:.2f} | {r['grid_n']} "
                      f"| {r['shipped']:.2f} | {r['plain']:.2f} | {r['grid']:.2f} | {r['shipped'] / base[r['k']]:.2f} "
+                     f"| {r['shipped'] * 1e3 / (r['k'] + 1):.0f} |")
+    map_rows = [r for k in points for r in _map_rows(k, args.repeats)]
+    map_base = {r["k"]: r["shipped"] for r in map_rows if r["n"] == MAP_COUNTS[0]}
+    lines += [
+        "", "## The growing map", "",
+        (f"Spheres of {sphere_radius_m(MAP_COUNTS[0]):.2f} m at 11.3 % of the volume, the cube growing with "
+         f"the count, the same paths across its central 100 m (module docstring). Mean over {MAP_WORLDS} random "
+         "worlds of the shipped kernel's µs per path (the fastest and slowest world in brackets); costs "
+         f"bit-identical to testing every solid (checked). `vs {MAP_COUNTS[0]}` is over the "
+         f"{MAP_COUNTS[0]}-sphere row of the same K."),
+        "",
+        "| K (inner points) | spheres | cube side (m) | entered per path | grid | shipped | vs 10 | shipped per leg (ns) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in map_rows:
+        lo, hi = r["spread"]
+        lines.append(f"| {r['k']} | {r['n']} | {map_side_m(r['n']):.0f} | {r['entered']:.2f} | {r['grid_n']} "
+                     f"| {r['shipped']:.2f} [{lo:.2f}, {hi:.2f}] | {r['shipped'] / map_base[r['k']]:.2f} "
                      f"| {r['shipped'] * 1e3 / (r['k'] + 1):.0f} |")
     lines += ["", load_line(), "", "![cost per evaluation](scaling.png)", ""]
     RESULTS.mkdir(exist_ok=True)
