@@ -182,25 +182,31 @@ def _map_rows(k: int, repeats: int) -> list[dict]:
     return rows
 
 
-def _plot(rows: list[dict], path: Path) -> None:
+def _plot(rows: list[dict], map_rows: list[dict], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 5.0))
+    fig, (ax, ax_map) = plt.subplots(1, 2, figsize=(13.0, 5.0), sharey=True)
     for k in sorted({r["k"] for r in rows}):
         sel = [r for r in rows if r["k"] == k]
         line, = ax.plot([r["n"] for r in sel], [r["shipped"] for r in sel], "o-", label=f"K = {k}, as shipped")
         ax.plot([r["n"] for r in sel], [r["plain"] for r in sel], "--", color=line.get_color(), alpha=0.5)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+        sel = [r for r in map_rows if r["k"] == k]
+        ax_map.plot([r["n"] for r in sel], [r["shipped"] for r in sel], "o-", color=line.get_color(),
+                    label=f"K = {k}, as shipped")
     ax.set_xlabel("spheres in the 100 m cube (11.3 % of its volume)")
     ax.set_ylabel("µs per path evaluation (1 thread)")
-    ax.set_title("Cost kernel: solid lines as shipped (grid from 32 solids), dashed every solid tested")
-    ax.title.set_fontsize(9)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.set_title("Finer clutter: solid lines as shipped (grid from 32 solids), dashed every solid tested")
+    ax_map.set_xlabel("spheres of 13.9 m at 11.3 % of a cube growing with them (the paths as left)")
+    ax_map.set_title("The growing map: what the count alone costs (mean over 5 worlds)")
+    for a in (ax, ax_map):
+        a.set_xscale("log")
+        a.set_yscale("log")
+        a.title.set_fontsize(9)
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -253,7 +259,7 @@ def main() -> None:
     lines += ["", load_line(), "", "![cost per evaluation](scaling.png)", ""]
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "scaling.md").write_text("\n".join(lines))
-    _plot(rows, RESULTS / "scaling.png")
+    _plot(rows, map_rows, RESULTS / "scaling.png")
     print("\n".join(lines))
 
 
