@@ -3,8 +3,10 @@
 import io
 import json
 import math
+import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 from interop import FIXTURES
 from pymavlink import mavwp
@@ -12,13 +14,50 @@ from pymavlink import mavwp
 from uavpath_mission.cli.main import main
 from uavpath_mission.mission import qgc_plan, wpl
 from uavpath_mission.mission.items import Cmd, Firmware
+from uavpath_mission.safety.validator import PathLimits, validate_path
+from uavpath_mission.scenario.load import load_scenario
 
 MISSIONS = sorted((Path(__file__).parents[2] / "missions").glob("*.toml"))
-COMBOS = [("ardupilot", "relative", "land"), ("ardupilot", "amsl", "rtl"), ("ardupilot", "terrain", "loiter"),
-          ("px4", "relative", "rtl"), ("px4", "amsl", "land")]
-# An RTL flies straight home from the goal at its altitude: through the circles (columns) of the
-# 2-D worlds and past a sphere of fig12 (0.62 m, inside the 1 m margin). Only fig11's way home is clear.
-RTL_BLOCKED = {"fig08_circles_2d", "fig09_apf_2d", "fig10_apf_trap_2d", "fig12_terrain_3d"}
+# (firmware, frame, ending, --rtl-alt): the firmwares' default return altitudes, and one given.
+COMBOS = [("ardupilot", "relative", "land", None), ("ardupilot", "amsl", "rtl", None),
+          ("ardupilot", "terrain", "loiter", None), ("px4", "relative", "rtl", None), ("px4", "amsl", "land", None),
+          ("px4", "amsl", "rtl", 12.0)]
+# The firmwares' documented defaults (ArduPilot RTL_ALT 1500 cm, PX4 RTL_RETURN_ALT 60 m), written
+# out here rather than read from the code under test.
+DEFAULT_RTL_ALT_M = {"ardupilot": 15.0, "px4": 60.0}
+
+
+def rtl_refusal(path: Path, firmware: str, rtl_alt_m: float | None) -> str | None:
+    """What the export must say of an RTL from ``path``'s goal (None: nothing, it is clear), by the
+    documented rule spelled out again here: straight up to the return altitude above the start pad
+    unless already higher, level over the pad, down; the independent validator judges that way home.
+    A 2-D world is flown at its one altitude: a return above it is refused before any geometry."""
+    s = load_scenario(path)
+    alt = DEFAULT_RTL_ALT_M[firmware] if rtl_alt_m is None else rtl_alt_m
+    w, v = s.world, s.vehicle
+    if w.dimensions == 2:
+        if alt > w.altitude_m:
+            return "altitude_m"
+        home = np.array([s.goal, s.start], float)
+    else:
+        up = max(s.goal[2], s.start[2] + alt)
+        home = np.array([s.goal, (*s.goal[:2], up), (*s.start[:2], up), s.start], float)
+    report = validate_path(home, w, PathLimits(v.safety_margin_m, v.min_agl_m, v.max_agl_m, math.inf))
+    if report.ok:
+        return None
+    return "lies outside the bounds" if report.violations[0].rule == "bounds" else \
+        re.search(r"obstacles\[\d+\]", report.first()).group(0)
+
+
+def test_the_rtl_rule_blocks_what_it_should_on_the_shipped_scenarios():
+    """Controls for rtl_refusal: straight home from the goal crosses the 2-D circles and passes 0.62 m
+    from fig12's sphere (inside its 1 m margin); PX4's 60 m leaves the 3-D worlds' ceilings."""
+    by_name = {m.stem: m for m in MISSIONS}
+    assert rtl_refusal(by_name["fig11_spheres_3d"], "ardupilot", None) is None
+    assert rtl_refusal(by_name["fig12_terrain_3d"], "ardupilot", None) == "obstacles[1]"
+    assert rtl_refusal(by_name["fig12_terrain_3d"], "px4", None) == "lies outside the bounds"
+    assert rtl_refusal(by_name["fig08_circles_2d"], "ardupilot", None) == "altitude_m"  # flown at 10 m
+    assert rtl_refusal(by_name["fig09_apf_2d"], "ardupilot", None).startswith("obstacles[")  # at its 15 m
 
 
 def run(*argv):
@@ -31,15 +70,19 @@ def same(a: float, b: float, tol: float) -> bool:
     return (math.isnan(a) and math.isnan(b)) or abs(a - b) <= tol
 
 
-@pytest.mark.parametrize("firmware, frame, end", COMBOS)
+@pytest.mark.parametrize("firmware, frame, end, rtl_alt_m", COMBOS)
 @pytest.mark.parametrize("scenario", MISSIONS, ids=lambda p: p.stem)
 def test_every_scenario_exports_files_that_independent_parsers_read_back(tmp_path, mission_raw, scenario,
-                                                                         firmware, frame, end):
+                                                                         firmware, frame, end, rtl_alt_m):
+    given = [] if rtl_alt_m is None else ["--rtl-alt", rtl_alt_m]
     rc, out, err = run("plan", scenario, "--seed", 1, "--iterations", 40, "--out", tmp_path, "--json",
-                       "--firmware", firmware, "--frame", frame, "--end", end)
-    if end == "rtl" and scenario.stem in RTL_BLOCKED:
+                       "--firmware", firmware, "--frame", frame, "--end", end, *given)
+    refusal = rtl_refusal(scenario, firmware, rtl_alt_m) if end == "rtl" else None
+    if refusal is not None:
         assert rc == 2 and out == "" and list(tmp_path.iterdir()) == []
-        assert err.count("\n") == 1 and "route (with --end rtl) is not valid" in err and "obstacles[" in err
+        assert err.count("\n") == 1 and "route (with --end rtl and " in err and refusal in err, err
+        said = f"--rtl-alt {rtl_alt_m:g}" if rtl_alt_m is not None else f"= {DEFAULT_RTL_ALT_M[firmware]:g} m"
+        assert said in err and "--rtl-alt" in err, err  # names the option to change, and the value used
         return
     assert rc == 0, err
     summary = json.loads(out)
@@ -73,6 +116,8 @@ def test_every_scenario_exports_files_that_independent_parsers_read_back(tmp_pat
     commands = [it.command for it in plan.mission]
     assert Cmd.NAV_TAKEOFF in commands and Cmd.DO_CHANGE_SPEED in commands
     assert commands[-1] == {"land": Cmd.NAV_LAND, "rtl": Cmd.NAV_RETURN_TO_LAUNCH, "loiter": Cmd.NAV_LOITER_UNLIM}[end]
+    if end == "rtl":
+        assert summary["mission"]["rtl_alt_m"] == (DEFAULT_RTL_ALT_M[firmware] if rtl_alt_m is None else rtl_alt_m)
 
 
 def test_px4_with_terrain_frame_is_bad_input(tmp_path):
@@ -159,10 +204,68 @@ def test_the_takeoff_altitude_is_flown_and_checked_against_the_world(tmp_path):
 
 
 @pytest.mark.parametrize("option, value", [("--reserve", "1.5"), ("--reserve", "x"), ("--takeoff-alt", "-3"),
-                                           ("--takeoff-alt", "nan")])
+                                           ("--takeoff-alt", "nan"), ("--rtl-alt", "-1"), ("--rtl-alt", "nan"),
+                                           ("--rtl-alt", "10001"), ("--rtl-alt", "high")])
 def test_bad_export_options_are_bad_input(tmp_path, option, value):
-    rc, _, err = run("plan", MISSIONS[0], "--iterations", 5, "--out", tmp_path, option, value)
+    rc, _, err = run("plan", MISSIONS[0], "--iterations", 5, "--out", tmp_path, option, value, "--end", "rtl")
     assert rc == 2 and option in err and err.count("\n") == 1
+
+
+def test_rtl_alt_without_an_rtl_ending_is_refused(tmp_path):
+    rc, out, err = run("plan", MISSIONS[0], "--iterations", 5, "--out", tmp_path, "--rtl-alt", "20")
+    assert rc == 2 and out == "" and not any(tmp_path.iterdir())
+    assert err == "error: --rtl-alt 20 sets where an RTL ending returns: it needs --end rtl\n"
+
+
+def fig12() -> Path:
+    return next(m for m in MISSIONS if m.stem == "fig12_terrain_3d")
+
+
+@pytest.mark.parametrize("how", ["option", "key", "px4-default"])
+def test_a_return_altitude_above_the_ceiling_is_refused_naming_where_it_came_from(tmp_path, how):
+    """fig12 is clear at 40 m on the way home; an RTL that climbs above its ceiling first leaves
+    the world, whether the altitude is given, the scenario's, or PX4's default (60 m)."""
+    ceiling = load_scenario(fig12()).world.bounds_hi[2]
+    over = ceiling + 5.0
+    scenario, extra = fig12(), []
+    if how == "option":
+        extra = ["--rtl-alt", f"{over:g}"]
+    elif how == "key":
+        scenario = tmp_path / "fig12_own_rtl.toml"
+        text = fig12().read_text()
+        assert "[vehicle]\n" in text and "rtl_alt_m" not in text
+        scenario.write_text(text.replace("[vehicle]\n", f"[vehicle]\nrtl_alt_m = {over:g}\n", 1))
+    else:
+        extra = ["--firmware", "px4"]
+        assert DEFAULT_RTL_ALT_M["px4"] > ceiling
+    out_dir = tmp_path / "out"
+    rc, out, err = run("plan", scenario, "--seed", 1, "--iterations", 20, "--out", out_dir, "--end", "rtl", *extra)
+    assert rc == 2 and out == "" and not out_dir.exists(), err
+    assert err.count("\n") == 1 and "Traceback" not in err and err.startswith(f"error: {scenario}: "), err
+    named = {"option": f"--rtl-alt {over:g}", "key": f"vehicle.rtl_alt_m = {over:g}",
+             "px4-default": "PX4's default return altitude RTL_RETURN_ALT = 60 m"}[how]
+    assert f"(with --end rtl and {named}" in err and "lies outside the bounds" in err, err
+    height = over if how != "px4-default" else DEFAULT_RTL_ALT_M["px4"]
+    assert f", {height:.2f})" in err, err  # the point of the climb that leaves the world
+
+
+def test_a_given_return_altitude_under_the_ceiling_clears_fig12_and_its_climb_is_in_the_range(tmp_path):
+    """ArduPilot's default 15 m keeps fig12's return at the goal's 30 m, past a sphere; 40 m (the
+    vehicle's own RTL_ALT, given) clears it, and the range counts the climb from 30 to 40 m."""
+    s = load_scenario(fig12())
+    assert rtl_refusal(fig12(), "ardupilot", None) is not None and rtl_refusal(fig12(), "ardupilot", 40.0) is None
+    rc, out, err = run("plan", fig12(), "--seed", 1, "--iterations", 20, "--out", tmp_path / "a", "--json",
+                       "--end", "rtl", "--rtl-alt", "40")
+    assert rc == 0, err
+    rtl = json.loads(out)["mission"]
+    rc, out, err = run("plan", fig12(), "--seed", 1, "--iterations", 20, "--json")  # the same path, landing
+    assert rc == 0, err
+    land = json.loads(out)["mission"]
+    assert rtl["rtl_alt_m"] == 40.0 and land["rtl_alt_m"] is None
+    # land: up to the goal's altitude and down to the goal's ground; rtl: up on to 40, down from 40 at the pad
+    goal_ground = float(s.world.terrain.height_at(s.goal[0], s.goal[1]))
+    assert rtl["climb_m"] == pytest.approx(land["climb_m"] + (40.0 - s.goal[2]), abs=1e-6)
+    assert rtl["descent_m"] == pytest.approx(land["descent_m"] - (s.goal[2] - goal_ground) + 40.0, abs=1e-6)
 
 
 def test_a_leg_limit_that_makes_too_many_items_for_mavlink_names_the_key_and_writes_nothing(tmp_path):

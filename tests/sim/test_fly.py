@@ -12,6 +12,7 @@ import textwrap
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from uavpath_mission.cli import fly_cmd
 from uavpath_mission.cli.main import main
@@ -357,3 +358,107 @@ def test_a_flight_that_never_reaches_the_goal_is_not_accepted(tmp_path):
     assert json.loads(out)["validation"]["ok"] is True  # clear of everything, and still not the scenario
     assert err.startswith("error: ") and "the flight missed the scenario's goal: the track came no closer than" in err
     assert err.count("\n") == 1
+
+
+def test_plan_rtl_upload_sim_fly_flies_the_return_the_export_checked(tmp_path):
+    """SMALL's ceiling is 12 m: ArduPilot's default RTL_ALT (15 m) is refused; with the vehicle's
+    own 8 m the export passes, the embedded mock (given the same 8 m) climbs to it at the goal and
+    flies home there, and the flown-track check finds every position on that route."""
+    scenario = tmp_path / "tiny.toml"
+    scenario.write_text(SMALL.format(xmax=28.0))
+    code, _, err = run_cli(["plan", str(scenario), "--end", "rtl"])
+    assert code == 2 and "RTL_ALT = 15 m" in err and "outside the bounds" in err, err
+    code, out, err = run_cli(["plan", str(scenario), "--end", "rtl", "--rtl-alt", "8", "--upload", "sim", "--fly",
+                              "--sim-speed", "20", "--json"])
+    assert code == 0, err
+    summary = json.loads(out)
+    fly = summary["fly"]
+    assert fly["validation"] == {"ok": True, "violations": []} and fly["landed"], fly
+    assert fly["max_offset_m"] < 0.05 and fly["start_miss_m"] < 0.05  # on the route; landed back on the pad
+    # The flight is the range estimate's, with the climb from the goal's 3 m to 8 m and the 5 m more
+    # of descent at the pad (10 m in all; 5 Hz samples of the pad legs make a few decimetres).
+    assert summary["mission"]["rtl_alt_m"] == 8.0
+    assert fly["length_m"] == pytest.approx(summary["mission"]["length_m"], abs=0.5)
+
+
+def test_the_flown_track_check_uses_the_vehicles_return_altitude(tmp_path):
+    """On real UDP: a mock whose RTL_ALT is the scenario's vehicle.rtl_alt_m flies the checked
+    return (its track level at that altitude on the way home); a mock left at the firmware's
+    default climbs above the ceiling instead, and the track check says so."""
+    scenario = tmp_path / "tiny.toml"
+    scenario.write_text(SMALL.format(xmax=28.0).replace("[vehicle]\n", "[vehicle]\nrtl_alt_m = 8.0\n"))
+    code, out, err = run_cli(["plan", str(scenario), "--end", "rtl", "--out", str(tmp_path / "out"), "--json"])
+    assert code == 0, err
+    mission = tmp_path / "out" / "tiny.plan"
+    results = []
+    for rtl_alt_m in (8.0, None):
+        runner, conn = embedded(Firmware.ARDUPILOT, HOME, speed=20.0, rtl_alt_m=rtl_alt_m)
+        try:
+            connect = ["--connect", f"udpout:{conn.host}:{conn.port}"]
+            assert run_cli(["upload", str(mission), *connect])[0] == 0
+            results.append(run_cli(["fly", *connect, "--scenario", str(scenario), "--json", "--time-limit", "60"]))
+            track = np.array(runner.vehicle.track)[:, 1:]
+        finally:
+            runner.stop()
+        home_at_m = 8.0 if rtl_alt_m is not None else 15.0  # ArduPilot's default RTL_ALT
+        assert track[:, 2].max() == pytest.approx(home_at_m, abs=1e-6)
+        homeward = track[np.abs(track[:, 2] - home_at_m) < 1e-6]
+        assert np.ptp(homeward[:, 0]) > 20.0  # flown level at that altitude from over the goal to the pad
+    (code, out, err), (code_default, out_default, err_default) = results
+    assert code == 0, err
+    assert json.loads(out)["max_offset_m"] < 0.05
+    assert code_default == 1 and err_default.count("\n") == 1
+    assert "the flown track is not valid" in err_default and "outside the bounds" in err_default, err_default
+
+
+FLAT_2D = """\
+name = "flat2d"
+dimensions = 2
+altitude_m = 10.0
+start = [0.0, 0.0]
+goal = [20.0, 20.0]
+
+[home]
+lat_deg = 47.397742
+lon_deg = 8.545594
+alt_amsl_m = 488.0
+
+[bounds]
+min = [-2.0, -2.0]
+max = [22.0, 22.0]
+
+[[obstacles]]
+type = "circle"
+center = [4.0, 16.0]
+radius_m = 2.0
+
+[vehicle]
+safety_margin_m = 0.5
+
+[planner]
+population = 12
+iterations = 20
+max_waypoints = 2
+"""
+
+
+def test_a_2d_rtl_returns_at_the_worlds_altitude_or_is_refused(tmp_path):
+    """A 2-D world describes one altitude (10 m here): ArduPilot's default RTL_ALT would fly the
+    way home level at 15 m, above it, which the flown-track check would reject; so the export
+    refuses it and names the option that makes the vehicle return at the world's altitude."""
+    scenario = tmp_path / "flat2d.toml"
+    scenario.write_text(FLAT_2D)
+    code, out, err = run_cli(["plan", str(scenario), "--end", "rtl", "--out", str(tmp_path / "out")])
+    assert code == 2 and out == "" and not (tmp_path / "out").exists()
+    assert err.count("\n") == 1 and "altitude_m 10 m" in err and "--rtl-alt 10 or lower" in err, err
+    code, out, err = run_cli(["plan", str(scenario), "--end", "rtl", "--rtl-alt", "10", "--upload", "sim", "--fly",
+                              "--sim-speed", "20", "--json"])
+    assert code == 0, err
+    fly = json.loads(out)["fly"]
+    assert fly["validation"]["ok"] and fly["landed"] and fly["max_offset_m"] < 0.05, fly
+
+
+def test_fly_checks_its_return_altitude_option():
+    for bad in ("-1", "inf", "x"):
+        code, _, err = run_cli(["fly", "--connect", "udpout:127.0.0.1:9", "--rtl-alt", bad])
+        assert code == 2 and "--rtl-alt" in err and err.count("\n") == 1, err

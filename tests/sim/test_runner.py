@@ -686,6 +686,13 @@ def test_sim_command_options_are_checked():
     assert cli("sim", "--listen", "udpin:127.0.0.1:1", "--home", "91,0,0").code == 2
     assert cli("sim", "--listen", "udpin:127.0.0.1:1", "--duration", "0").code == 2
     assert cli("sim", "--listen", "udpin:127.0.0.1:1", "--capacity", "-1").code == 2
+    for bad in ("-1", "nan", "10001", "high"):
+        run = cli("sim", "--listen", "udpin:127.0.0.1:1", "--rtl-alt", bad)
+        assert run.code == 2 and "--rtl-alt" in run.err and run.err.count("\n") == 1, run.err
+    # the vehicle's return altitude goes to the mock; unset, it is the firmware's default
+    assert sim_cmd._vehicle_factory(Firmware.PX4, HOME, 700, 25.0)().rtl_alt_m == 25.0
+    assert sim_cmd._vehicle_factory(Firmware.PX4, HOME)().rtl_alt_m == 60.0
+    assert sim_cmd._vehicle_factory(Firmware.ARDUPILOT, HOME)().rtl_alt_m == 15.0
 
 
 def test_sim_command_with_signing_and_a_profile_file_then_ctrl_c(monkeypatch):

@@ -109,9 +109,9 @@ def vehicle(firmware=AP, **kw) -> MockVehicle:
     return MockVehicle(firmware=firmware, home=HOME, **{**RATES, **kw})
 
 
-def uploaded(firmware=AP, end="land", path=LAND_PATH, **kw):
+def uploaded(firmware=AP, end="land", path=LAND_PATH, rtl_alt_m=None, **kw):
     p = plan(firmware, end, path, **kw)
-    sim = Sim(vehicle(firmware))
+    sim = Sim(vehicle(firmware, rtl_alt_m=rtl_alt_m))
     out = sim.operate(UploadClient(p.mission))
     assert out.ok, out.message
     return sim, p
@@ -221,19 +221,31 @@ def test_arm_and_mission_start_fly_the_mission_and_land_at_the_goal(firmware):
     assert np.diff(track[:, 0]).max() <= 0.1 + 1e-9 and track[0, 0] == pytest.approx(t0)
 
 
-@pytest.mark.parametrize("firmware", [AP, PX4])
-def test_rtl_ending_returns_over_home_and_lands_there(firmware):
-    sim, p = uploaded(firmware, "rtl", AIR_PATH)
+# AIR_PATH ends at 35 m: (firmware, the vehicle's return altitude, the altitude it flies home at).
+# ArduPilot's default RTL_ALT (15 m) is lower: no climb, no descent; PX4's RTL_RETURN_ALT (60 m)
+# and a given 50 m are higher: a vertical climb at the goal first.
+@pytest.mark.parametrize("firmware, rtl_alt_m, home_at_m", [(AP, None, 35.0), (PX4, None, 60.0), (AP, 50.0, 50.0),
+                                                            (PX4, 10.0, 35.0)])
+def test_rtl_ending_climbs_to_the_return_altitude_returns_over_home_and_lands_there(firmware, rtl_alt_m, home_at_m):
+    sim, p = uploaded(firmware, "rtl", AIR_PATH, rtl_alt_m=rtl_alt_m)
     sim.command(MISSION_START)  # arms when needed
     t0 = sim.now
     sim.fly()
     track = np.array(sim.v.track)
     assert not sim.v.armed and np.abs(track[-1, 1:]).max() < 0.02
+    assert track[:, 3].max() == pytest.approx(home_at_m, abs=1e-9)
+    if home_at_m > 35.0:  # the climb is vertical, over the goal (lat/lon to 1e-7 degree: within 2 cm)
+        over_goal = track[np.hypot(track[:, 1] - 40, track[:, 2] - 160) < 0.02]
+        assert len(over_goal) > 10  # 0.1 s steps at 3 m/s: within 0.3 m of either end
+        assert over_goal[:, 3].min() == pytest.approx(35.0, abs=0.3)
+        assert over_goal[:, 3].max() == pytest.approx(home_at_m, abs=0.3)
+    homeward = track[(track[:, 3] >= home_at_m - 1e-9) & (np.hypot(track[:, 1], track[:, 2]) > 1e-6)]
+    assert len(homeward) > 100  # the way home (165 m at 10 m/s, 0.1 s steps) is flown level at that altitude
     over_home = track[np.hypot(track[:, 1], track[:, 2]) < 0.3]
-    assert over_home[:, 3].max() == pytest.approx(35.0, abs=0.2)  # came back at the last altitude (0.1 s samples)
+    assert over_home[:, 3].max() == pytest.approx(home_at_m, abs=0.2)  # came back at it (0.1 s samples)
     assert sim.said(MissionItemReached)[-1][1].seq == p.mission[-1].seq
-    budget = mission_budget(AIR_PATH, op_range_m=1e6, end="rtl", **RATES)
-    assert sim.said(MissionItemReached)[-1][0] - t0 == pytest.approx(budget.flight_time_s, rel=0.15)
+    budget = mission_budget(AIR_PATH, op_range_m=1e6, end="rtl", rtl_alt_m=sim.v.rtl_alt_m, **RATES)
+    assert sim.said(MissionItemReached)[-1][0] - t0 == pytest.approx(budget.flight_time_s, abs=0.3)
 
 
 def test_loiter_ending_holds_with_the_mission_active():
@@ -392,6 +404,9 @@ def test_empty_vehicle_says_no_mission_and_never_finishes():
     assert v.deadline_s is None and v.poll(0.0) == [] and v.receive(MissionRequestList(GCS), 0.0) == []
     with pytest.raises(ValueError):
         vehicle(PX4, cruise_speed_mps=0.0)
+    for bad in (-1.0, math.nan, math.inf):
+        with pytest.raises(ValueError):
+            vehicle(PX4, rtl_alt_m=bad)
 
 
 def test_auto_then_arm_flies_and_hovers_after_a_last_waypoint():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from ..errors import InputError
@@ -25,6 +26,20 @@ def positive_int(minimum: int, maximum: int | None = None):
         return value
 
     return parse
+
+
+def rtl_altitude(text: str) -> float:
+    """``--rtl-alt M``: the vehicle's RTL return altitude, metres above where it armed (0 allowed:
+    both firmwares then return at the current altitude); the scenario key's limits."""
+    from ..scenario.load import MAX_RTL_ALT_M
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected metres, got {text!r}") from None
+    if not (math.isfinite(v) and 0.0 <= v <= MAX_RTL_ALT_M):
+        raise argparse.ArgumentTypeError(f"must be in [0, {MAX_RTL_ALT_M:g}] m above home, got {text}")
+    return v
 
 
 def check_plot_target(path: Path | None) -> None:

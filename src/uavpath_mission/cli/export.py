@@ -20,6 +20,7 @@ from ..mission import geojson, qgc_plan, wpl
 from ..mission.build import (
     ENDINGS,
     FRAMES,
+    POSITION_TOL_M,
     MissionPolicy,
     acceptance_radius_m,
     build_mission,
@@ -27,8 +28,9 @@ from ..mission.build import (
 from ..mission.energy import MissionBudget, check_budget, mission_budget
 from ..mission.fence import fence_conflicts, fence_from_world, fence_items
 from ..mission.items import Firmware, MissionPlan, MissionTooLongError
-from ..mission.route import launch_point, mission_route
+from ..mission.route import DEFAULT_RTL_ALT_M, RTL_PARAMETER, launch_point, mission_route
 from ..scenario.model import Scenario
+from .args import rtl_altitude
 
 
 def add_export_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,6 +46,10 @@ def add_export_arguments(p: argparse.ArgumentParser) -> None:
                    help="share of the range kept in reserve (default 0.2)")
     g.add_argument("--takeoff-alt", type=_altitude, metavar="M",
                    help="take-off altitude above home (default: the first path altitude off the ground)")
+    g.add_argument("--rtl-alt", type=rtl_altitude, metavar="M",
+                   help="with --end rtl: the vehicle's RTL return altitude above where it arms (its RTL_ALT / "
+                        "RTL_RETURN_ALT; default: the scenario's vehicle.rtl_alt_m, else the firmware's "
+                        "default, 15 m ArduPilot, 60 m PX4)")
 
 
 def _fraction(text: str) -> float:
@@ -71,6 +77,23 @@ class Export:
     plan: MissionPlan
     budget: MissionBudget
     texts: dict[str, str]  # file suffix -> contents
+    rtl_alt_m: float  # the return altitude an RTL climbs to (the vehicle's parameter), as checked
+
+
+def rtl_alt_of(scenario: Scenario, args: argparse.Namespace) -> tuple[float, str]:
+    """The vehicle's RTL return altitude (m above where it arms) and where it came from, for
+    messages: ``--rtl-alt``, else the scenario's ``vehicle.rtl_alt_m``, else ``--firmware``'s
+    documented default (``mission.route.DEFAULT_RTL_ALT_M``). The mission cannot carry it
+    (NAV_RETURN_TO_LAUNCH has no parameters): the vehicle's parameter decides where it returns."""
+    if args.rtl_alt is not None:
+        return float(args.rtl_alt), f"--rtl-alt {args.rtl_alt:g}"
+    if scenario.vehicle.rtl_alt_m is not None:
+        return scenario.vehicle.rtl_alt_m, f"vehicle.rtl_alt_m = {scenario.vehicle.rtl_alt_m:g}"
+    firmware = Firmware(args.firmware)
+    default = DEFAULT_RTL_ALT_M[firmware]
+    name = "ArduPilot" if firmware is Firmware.ARDUPILOT else "PX4"
+    return default, (f"{name}'s default return altitude {RTL_PARAMETER[firmware]} = {default:g} m; "
+                     "give your vehicle's with --rtl-alt or vehicle.rtl_alt_m")
 
 
 def build_export(scenario: Scenario, path: np.ndarray, args: argparse.Namespace) -> Export:
@@ -80,6 +103,7 @@ def build_export(scenario: Scenario, path: np.ndarray, args: argparse.Namespace)
     ground = np.zeros(len(path))  # a 2-D world flies over flat ground at the home altitude
     if scenario.world.has_ground:
         ground = np.asarray(scenario.world.terrain.height_at(path[:, 0], path[:, 1]), dtype=float)
+    rtl_alt_m, _ = rtl_alt_of(scenario, args)
     policy = MissionPolicy(firmware=Firmware(args.firmware), frame=args.frame, end=args.end,
                            takeoff_alt_m=args.takeoff_alt, cruise_speed_mps=v.cruise_speed_mps,
                            acceptance_radius_m=acceptance_radius_m(v.safety_margin_m), max_leg_m=v.max_leg_m)
@@ -87,7 +111,7 @@ def build_export(scenario: Scenario, path: np.ndarray, args: argparse.Namespace)
         budget = mission_budget(path, op_range_m=v.op_range_m, cruise_speed_mps=v.cruise_speed_mps,
                                 climb_rate_mps=v.climb_rate_mps, descent_rate_mps=v.descent_rate_mps,
                                 takeoff_alt_m=args.takeoff_alt, end=args.end, reserve=args.reserve,
-                                ground_m=ground)
+                                ground_m=ground, rtl_alt_m=rtl_alt_m)
         plan = build_mission(path, scenario.home, policy, ground)
     except MissionTooLongError as exc:
         if exc.max_leg_m is None:  # not the user's key: the planned path itself is too long a mission
@@ -114,25 +138,28 @@ def build_export(scenario: Scenario, path: np.ndarray, args: argparse.Namespace)
     # Our readers refuse what a vehicle would refuse: read our own output back before writing it.
     qgc_plan.loads(texts[".plan"], f"{scenario.name}.plan")
     wpl.loads(texts[".waypoints"], f"{scenario.name}.waypoints", plan.firmware, home=plan.home)
-    return Export(plan, budget, texts)
+    return Export(plan, budget, texts, rtl_alt_m)
 
 
-def mission_route_enu(plan: MissionPlan, scenario: Scenario) -> np.ndarray:
-    """(N, 3) ENU corners of the route a vehicle flies with ``plan``'s items, from the start pad.
+def mission_route_enu(plan: MissionPlan, scenario: Scenario, rtl_alt_m: float | None = None) -> np.ndarray:
+    """(N, 3) ENU corners of the route a vehicle flies with ``plan``'s items, from the start pad;
+    an RTL returns at ``rtl_alt_m`` (None: the firmware's default).
 
     Read from the items (``mission.route``, the rules the mock flies by), not from the path they
-    were made of: the take-off altitude, the ending and the builder all show up here. An altitude
-    above terrain (frame 10) gets the scenario's ground under its corner added, as the autopilot
-    follows the terrain; a 2-D world is flown at its one altitude, its climbs being vertical.
+    were made of: the take-off altitude, the ending (the RTL's climb to its return altitude) and
+    the builder all show up here. An altitude above terrain (frame 10) gets the scenario's ground
+    under its corner added, as the autopilot follows the terrain (and an RTL after it climbs from
+    that true altitude); a 2-D world is flown at its one altitude, its climbs being vertical.
     """
     frame = LocalFrame(plan.home)
     pad_e, pad_n, _ = launch_point(plan.mission, frame)
     world = scenario.world
     pad = (pad_e, pad_n, float(scenario.start[2]) if world.dimensions == 3 else 0.0)
-    route, known = mission_route(plan.mission, plan.firmware, frame, pad)
-    if world.has_ground and not known.all():
-        ground = np.asarray(world.terrain.height_at(route[:, 0], route[:, 1]), dtype=float)
-        route[~known, 2] += ground[~known]
+
+    def ground(e: float, n: float) -> float:
+        return float(world.terrain.height_at(e, n)) if world.has_ground else 0.0
+
+    route, _ = mission_route(plan.mission, plan.firmware, frame, pad, rtl_alt_m, terrain=ground)
     if world.dimensions == 2:
         route[:, 2] = world.altitude_m
         keep = np.r_[True, np.any(np.abs(np.diff(route, axis=0)) > 1e-9, axis=1)]
@@ -144,20 +171,32 @@ def _check_route(plan: MissionPlan, scenario: Scenario, args: argparse.Namespace
     """Refuse a mission whose flown route the independent validator rejects.
 
     The validator accepted the planned path, but the mission flies more than the path: the
-    climb to ``--takeoff-alt`` and an ``--end rtl`` return home are the options', and a climb to
-    200 m under a 45 m ceiling, or a return through a building, must not be exported. The range
-    and the longest leg are the planned path's (checked above, the range with its reserve).
+    climb to ``--takeoff-alt`` and an ``--end rtl`` return home (climbing to the vehicle's return
+    altitude first, ``rtl_alt_of``) are the options', and a climb to 200 m under a 45 m ceiling,
+    or a return through a building, must not be exported. The range and the longest leg are the
+    planned path's (checked above, the range with its reserve).
     """
     from ..safety.validator import PathLimits, validate_path  # not at import: `plan --help` stays light
 
     v = scenario.vehicle
     limits = PathLimits(v.safety_margin_m, v.min_agl_m, v.max_agl_m, math.inf)
-    report = validate_path(mission_route_enu(plan, scenario), scenario.world, limits)
-    if report.ok:
-        return
+    rtl_alt_m, rtl_source = rtl_alt_of(scenario, args)
     chosen = [f"--takeoff-alt {args.takeoff_alt:g}"] if args.takeoff_alt is not None else []
     chosen += [f"--end {args.end}"] if args.end != "land" else []
-    where = f"the mission's route (with {' and '.join(chosen)})" if chosen else "the mission's route"
+    chosen += [rtl_source] if args.end == "rtl" else []  # where the return altitude came from
+    listed = f"{', '.join(chosen[:-1])} and {chosen[-1]}" if len(chosen) > 1 else "".join(chosen)
+    where = f"the mission's route (with {listed})" if chosen else "the mission's route"
+    world = scenario.world
+    if world.dimensions == 2 and args.end == "rtl" and rtl_alt_m > world.altitude_m + POSITION_TOL_M:
+        # The route below flattens a 2-D world's vertical climbs, but this way home would be flown
+        # level above the one altitude the world describes, where the flown-track check (which
+        # holds a 2-D track to that altitude) would reject it.
+        raise InputError(f"{scenario.source}: {where} is not valid: the vehicle would fly home at "
+                         f"{rtl_alt_m:g} m, above this 2-D world's altitude_m {world.altitude_m:g} m "
+                         f"(--rtl-alt {world.altitude_m:g} or lower returns at it)")
+    report = validate_path(mission_route_enu(plan, scenario, rtl_alt_m), world, limits)
+    if report.ok:
+        return
     message = f"{scenario.source}: {where} is not valid: {report.first()}"
     if chosen:  # the options made it so: bad input
         raise InputError(message)
@@ -171,5 +210,5 @@ def export_summary(export: Export, args: argparse.Namespace) -> dict[str, Any]:
         "items": len(export.plan.mission), "fence_items": len(export.plan.fence),
         "length_m": b.length_m, "climb_m": b.climb_m, "descent_m": b.descent_m,
         "flight_time_s": b.flight_time_s, "required_m": b.required_m, "available_m": b.available_m,
-        "reserve": b.reserve,
+        "reserve": b.reserve, "rtl_alt_m": export.rtl_alt_m if args.end == "rtl" else None,
     }

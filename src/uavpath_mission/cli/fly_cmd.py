@@ -18,6 +18,7 @@ from ..mission.route import fill_gaps, launch_point, mission_route
 from ..safety.validator import validate_path
 from ..scenario.load import load_scenario
 from ..scenario.model import Scenario
+from .args import rtl_altitude
 from .exit_codes import ExitCode
 from .link_cmd import _Bar, _options, add_link_arguments, upload
 from .sim_cmd import embedded_args
@@ -32,6 +33,10 @@ def add_parser(sub) -> None:
     add_link_arguments(p)
     p.add_argument("--scenario", help="scenario file: check the flown track against its world")
     p.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT_S, metavar="S", help="give up after S s")
+    p.add_argument("--rtl-alt", type=rtl_altitude, metavar="M",
+                   help="the vehicle's RTL return altitude above where it arms, for the route an RTL flies "
+                        "(default: the scenario's vehicle.rtl_alt_m, else the firmware's default, 15 m "
+                        "ArduPilot, 60 m PX4)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(run=run)
 
@@ -43,15 +48,18 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
     if not (math.isfinite(args.time_limit) and args.time_limit > 0):
         raise InputError(f"--time-limit {args.time_limit}: must be a number of seconds > 0")
     scenario = load_scenario(args.scenario) if args.scenario else None
-    summary = fly(args, stderr, scenario, args.time_limit)
+    rtl_alt_m = args.rtl_alt if args.rtl_alt is not None else scenario.vehicle.rtl_alt_m if scenario else None
+    summary = fly(args, stderr, scenario, args.time_limit, rtl_alt_m)
     stdout.write(json.dumps(summary) + "\n" if args.json else fly_line(summary) + "\n")
     problem = fly_problem(summary)
     stderr.write(f"error: {problem}\n" if problem else "")
     return ExitCode.FAILED if problem else ExitCode.OK
 
 
-def fly(args: argparse.Namespace, stderr: TextIO, scenario: Scenario | None, time_limit_s: float) -> dict[str, Any]:
-    """Fly on ``args.connect`` (a real link); the summary, or LinkError."""
+def fly(args: argparse.Namespace, stderr: TextIO, scenario: Scenario | None, time_limit_s: float,
+        rtl_alt_m: float | None = None) -> dict[str, Any]:
+    """Fly on ``args.connect`` (a real link); the summary, or LinkError. ``rtl_alt_m``: the
+    vehicle's RTL return altitude (None: its firmware's default), for the route an RTL flies."""
     from ..link.fly import fly_mission
     from ..link.pymavlink_transport import PymavlinkTransport
 
@@ -68,31 +76,34 @@ def fly(args: argparse.Namespace, stderr: TextIO, scenario: Scenario | None, tim
     summary: dict[str, Any] = {"connection": conn.text, "seconds": round(report.seconds, 3), "samples": len(
         report.samples), "reached": list(report.reached), "landed": report.landed, "outcome": report.message}
     if scenario is not None:
-        track, off_m, off_at_s = track_enu(report.samples, scenario.home, report.items, report.firmware)
+        track, off_m, off_at_s = track_enu(report.samples, scenario.home, report.items, report.firmware, rtl_alt_m)
         summary.update(check_track(track, scenario), max_offset_m=round(off_m, 3), max_offset_at_s=round(off_at_s, 1))
     return summary
 
 
 def upload_and_fly(plan, scenario: Scenario, args: argparse.Namespace, stderr: TextIO,
-                   time_limit_s: float) -> tuple[dict[str, Any], dict[str, Any]]:
+                   time_limit_s: float, rtl_alt_m: float | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
     """``plan --upload CONN --fly``: upload and verify, then fly on the same link (for ``sim`` the
-    same embedded mock); (upload summary, fly summary), or LinkError."""
+    same embedded mock, its return altitude ``rtl_alt_m``: the one the export checked); (upload
+    summary, fly summary), or LinkError."""
     if args.connect.kind != "sim":
-        return upload(plan, args, stderr), fly(args, stderr, scenario, time_limit_s)
+        return upload(plan, args, stderr), fly(args, stderr, scenario, time_limit_s, rtl_alt_m)
     # The mock stands where the mission takes off, as a vehicle would be put on the start pad.
     pad = launch_point(plan.mission, LocalFrame(plan.home))
-    with embedded_args(args, stderr, firmware=plan.firmware, home=plan.home, pad_enu=pad) as sim_args:
+    with embedded_args(args, stderr, firmware=plan.firmware, home=plan.home, pad_enu=pad,
+                       rtl_alt_m=rtl_alt_m) as sim_args:
         up = upload(plan, sim_args, stderr)
-        flown = fly(sim_args, stderr, scenario, time_limit_s)
+        flown = fly(sim_args, stderr, scenario, time_limit_s, rtl_alt_m)
     sim = {"connection": f"{args.connect.text} (embedded mock vehicle, no hardware)", "simulated": True}
     return {**up, **sim}, {**flown, **sim}
 
 
-def track_enu(samples, home: Home, items=(), firmware: Firmware = Firmware.ARDUPILOT) -> tuple[np.ndarray, float, float]:
+def track_enu(samples, home: Home, items=(), firmware: Firmware = Firmware.ARDUPILOT,
+              rtl_alt_m: float | None = None) -> tuple[np.ndarray, float, float]:
     """Samples -> (N, 3) ENU around ``home``, with the mission's corners put in where telemetry
-    skipped them (``mission.route.fill_gaps``); repeats and collinear points dropped (a vertical
-    climb is one leg). Also the largest distance of a sample from the mission's route and when
-    (seconds into the flight)."""
+    skipped them (``mission.route.fill_gaps``, an RTL returning at ``rtl_alt_m``, None: the
+    firmware's default); repeats and collinear points dropped (a vertical climb is one leg). Also
+    the largest distance of a sample from the mission's route and when (seconds into the flight)."""
     if not samples:
         return np.zeros((0, 3)), 0.0, 0.0  # the validator says what is wrong with that
     s = np.asarray([row[1:4] for row in samples], dtype=float)
@@ -100,7 +111,7 @@ def track_enu(samples, home: Home, items=(), firmware: Firmware = Firmware.ARDUP
     enu = frame.to_enu(s[:, 0] / 1e7, s[:, 1] / 1e7, s[:, 2] / 1000.0)
     # Telemetry may begin after the climb has: then the take-off is from under the TAKEOFF item.
     pad = tuple(enu[0]) if abs(enu[0][2]) <= PAD_RADIUS_M else launch_point(items, frame)
-    route, known = mission_route(items, firmware, frame, pad)
+    route, known = mission_route(items, firmware, frame, pad, rtl_alt_m)
     pts, offsets = fill_gaps(enu, route, known)
     worst = int(np.argmax(offsets))
     kept = [pts[0]]

@@ -81,6 +81,8 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         raise InputError("--cells draws the decomposition on the figure: it needs --plot FILE")
     if args.sim_speed != 1.0 and (args.connect is None or args.connect.kind != "sim"):
         raise InputError("--sim-speed sets the mock vehicle's clock: it needs --upload sim")
+    if args.rtl_alt is not None and args.end != "rtl":
+        raise InputError(f"--rtl-alt {args.rtl_alt:g} sets where an RTL ending returns: it needs --end rtl")
     # Imported here, not above, so that ``plan --help`` loads no Numba kernel module.
     from ..planning.run import plan
     from ..safety.validator import validate_path
@@ -141,7 +143,8 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         try:
             if args.fly:  # --fly: upload, verify, then fly on the same link (time limit: 2x the budget + 60 s)
                 summary["upload"], summary["fly"] = _fly().upload_and_fly(
-                    export.plan, scenario, args, stderr, 2.0 * export.budget.flight_time_s + 60.0)
+                    export.plan, scenario, args, stderr, 2.0 * export.budget.flight_time_s + 60.0,
+                    rtl_alt_m=export.rtl_alt_m)
             else:
                 summary["upload"] = upload(export.plan, args, stderr)
         except LinkError as exc:

@@ -19,7 +19,7 @@ from ..errors import InputError, LinkError
 from ..geo.frames import Home
 from ..link.connections import Connection
 from ..mission.items import Firmware
-from .args import connection_arg, positive_int, signing_key_arg
+from .args import connection_arg, positive_int, rtl_altitude, signing_key_arg
 from .exit_codes import ExitCode
 
 SIM = "sim"
@@ -46,6 +46,9 @@ def add_parser(sub) -> None:
     p.add_argument("--home", type=_home, default=DEFAULT_HOME, metavar="LAT,LON,ALT",
                    help="home position, degrees and metres AMSL (default 47.397742,8.545594,488)")
     p.add_argument("--duration", type=_duration, metavar="S", help="stop after S seconds (default: until Ctrl-C)")
+    p.add_argument("--rtl-alt", type=rtl_altitude, metavar="M",
+                   help="RTL return altitude above where it arms (its RTL_ALT / RTL_RETURN_ALT; default the "
+                        "firmware's: 15 m ArduPilot, 60 m PX4)")
     p.set_defaults(run=run)
 
 
@@ -71,10 +74,10 @@ def _duration(text: str) -> float:
     return v
 
 
-def _vehicle_factory(firmware: Firmware, home: Home, capacity: int = 700):
+def _vehicle_factory(firmware: Firmware, home: Home, capacity: int = 700, rtl_alt_m: float | None = None):
     from ..sim.vehicle import MockVehicle
 
-    return lambda: MockVehicle(firmware=firmware, home=home, capacity=capacity)
+    return lambda: MockVehicle(firmware=firmware, home=home, capacity=capacity, rtl_alt_m=rtl_alt_m)
 
 
 def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
@@ -85,8 +88,8 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
     firmware = Firmware(args.firmware)
     lines: queue.SimpleQueue[str] = queue.SimpleQueue()
     started = time.monotonic()
-    runner = MockRunner(_vehicle_factory(firmware, args.home, args.capacity), args.listen, profile=profile,
-                        require_signing=args.require_signing, on_event=lines.put)
+    runner = MockRunner(_vehicle_factory(firmware, args.home, args.capacity, args.rtl_alt), args.listen,
+                        profile=profile, require_signing=args.require_signing, on_event=lines.put)
     runner.start()
     try:
         signed = ", signed links only" if args.require_signing is not None else ""
@@ -143,10 +146,12 @@ def sim_connection(text: str) -> Connection:
 @contextmanager
 def embedded_link(conn: Connection, *, firmware: Firmware, home: Home | None, stderr: TextIO,
                   signing: bytes | None = None, gcs_listens: bool = False,
-                  speed: float = 1.0, pad_enu: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Iterator[Connection]:
+                  speed: float = 1.0, pad_enu: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                  rtl_alt_m: float | None = None) -> Iterator[Connection]:
     """``conn`` itself, or for ``sim[:PROFILE]`` a mock of ``firmware`` at ``home``, standing at
-    ``pad_enu``, started in this process for the duration of the block, and the Connection that
-    reaches it. Says so on ``stderr``."""
+    ``pad_enu``, its RTL return altitude ``rtl_alt_m`` (None: the firmware's default), started in
+    this process for the duration of the block, and the Connection that reaches it. Says so on
+    ``stderr``."""
     if conn.kind != SIM:
         yield conn
         return
@@ -156,7 +161,7 @@ def embedded_link(conn: Connection, *, firmware: Firmware, home: Home | None, st
     profile = load_profile(conn.text.partition(":")[2] or "clean")
     home = home if home is not None and (home.lat_deg, home.lon_deg) != (0.0, 0.0) else DEFAULT_HOME
     runner, gcs = embedded(firmware, home, profile=profile, require_signing=signing, gcs_listens=gcs_listens,
-                           speed=speed, pad_enu=pad_enu)
+                           speed=speed, pad_enu=pad_enu, rtl_alt_m=rtl_alt_m)
     try:
         stderr.write(f"no hardware: {conn.text} is an embedded mock {FIRMWARE_NAME[firmware]} vehicle on "
                      f"{gcs.host}:{gcs.port} (profile {profile.name}: {profile.summary()})\n")
@@ -167,11 +172,12 @@ def embedded_link(conn: Connection, *, firmware: Firmware, home: Home | None, st
 
 @contextmanager
 def embedded_args(args: argparse.Namespace, stderr: TextIO, *, firmware: Firmware, home: Home | None = None,
-                  pad_enu: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Iterator[argparse.Namespace]:
+                  pad_enu: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                  rtl_alt_m: float | None = None) -> Iterator[argparse.Namespace]:
     """``args`` of a link command whose ``--connect``/``--upload`` is ``sim[:PROFILE]``, with the
     connection of a mock started for the block (signed with ``--signing-key`` if given; MAVSDK's
     backend listens, ours sends first)."""
     with embedded_link(args.connect, firmware=firmware, home=home, stderr=stderr, signing=args.signing_key,
                        gcs_listens=getattr(args, "backend", "pymavlink") == "mavsdk",
-                       speed=getattr(args, "sim_speed", 1.0), pad_enu=pad_enu) as conn:
+                       speed=getattr(args, "sim_speed", 1.0), pad_enu=pad_enu, rtl_alt_m=rtl_alt_m) as conn:
         yield argparse.Namespace(**{**vars(args), "connect": conn})

@@ -2,8 +2,10 @@
 
 The flown line is the one the mission commands: straight up from the start to the take-off
 altitude, the waypoints, then for "land" (and "loiter": the vehicle must come down some time)
-to the goal at the last altitude and straight down to the ground; for "rtl" up to the return
-altitude (the higher of the goal's and the take-off altitude), back to above home, and down.
+to the goal at the last altitude and straight down to the ground; for "rtl" the autopilot's
+return (``mission.route.rtl_legs``, the rule the route check and the mock vehicle fly by): up to
+the return altitude ``rtl_alt_m`` above the start pad unless already higher, back over the pad
+(where the vehicle armed: its home) at that altitude, and down.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import numpy as np
 
 from ..errors import InputError, PlanningError
 from .build import ENDINGS, check_path, profile
+from .route import check_rtl_alt, rtl_legs
 
 
 @dataclass(frozen=True)
@@ -29,18 +32,25 @@ class MissionBudget:
     ok: bool = True
 
 
-def flown_line(path_enu, takeoff_alt_m: float | None = None, end: str = "land", ground_m=None) -> np.ndarray:
-    """(M, 3) ENU corners of the line the mission flies, from the ground at the start to the end."""
+def flown_line(path_enu, takeoff_alt_m: float | None = None, end: str = "land", ground_m=None,
+               rtl_alt_m: float | None = None) -> np.ndarray:
+    """(M, 3) ENU corners of the line the mission flies, from the ground at the start to the end;
+    ``rtl_alt_m`` (the vehicle's RTL return altitude, above the start pad) is needed for "rtl"."""
     if end not in ENDINGS:
         raise InputError(f"mission ending must be one of {list(ENDINGS)} (got {end!r})")
+    if end == "rtl" and rtl_alt_m is None:
+        # No default here: it is the firmware's parameter (route.DEFAULT_RTL_ALT_M), and the
+        # range of the way home depends on it.
+        raise InputError("an rtl ending needs the vehicle's RTL return altitude (rtl_alt_m)")
     rows = check_path(path_enu, ground_m)
     takeoff, waypoints, _ = profile(rows, takeoff_alt_m, end)
     goal = rows[-1]
-    pts = [np.array([rows[0, 0], rows[0, 1], rows[0, 3]]), takeoff[:3], *waypoints[:, :3]]
+    pad = (float(rows[0, 0]), float(rows[0, 1]), float(rows[0, 3]))
+    pts = [np.array(pad), takeoff[:3], *waypoints[:, :3]]
     last = pts[-1]
     if end == "rtl":
-        up = max(last[2], takeoff[2])
-        pts += [np.array([last[0], last[1], up]), np.array([0.0, 0.0, up]), np.zeros(3)]
+        home = rtl_legs(tuple(float(c) for c in last), pad, check_rtl_alt(rtl_alt_m))
+        pts += [np.array(p) for p in home]
     else:
         pts += [np.array([goal[0], goal[1], last[2]]), np.array([goal[0], goal[1], goal[3]])]
     return np.array(pts)
@@ -48,7 +58,7 @@ def flown_line(path_enu, takeoff_alt_m: float | None = None, end: str = "land", 
 
 def mission_budget(path_enu, *, op_range_m: float, cruise_speed_mps: float, climb_rate_mps: float,
                    descent_rate_mps: float, takeoff_alt_m: float | None = None, end: str = "land",
-                   reserve: float = 0.2, ground_m=None) -> MissionBudget:
+                   reserve: float = 0.2, ground_m=None, rtl_alt_m: float | None = None) -> MissionBudget:
     """Range and time of the mission; a leg takes as long as its slowest axis (horizontal at
     cruise speed, vertical at the climb or descent rate), as the flight controllers limit them."""
     if not (isinstance(reserve, (int, float)) and 0.0 <= reserve < 1.0):
@@ -57,7 +67,7 @@ def mission_budget(path_enu, *, op_range_m: float, cruise_speed_mps: float, clim
                     ("climb_rate_mps", climb_rate_mps), ("descent_rate_mps", descent_rate_mps)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise InputError(f"{name} {v!r} must be a finite number > 0")
-    d = np.diff(flown_line(path_enu, takeoff_alt_m, end, ground_m), axis=0)
+    d = np.diff(flown_line(path_enu, takeoff_alt_m, end, ground_m, rtl_alt_m), axis=0)
     h, dz = np.hypot(d[:, 0], d[:, 1]), d[:, 2]
     length = float(np.sum(np.hypot(h, dz)))
     up, down = np.clip(dz, 0, None), np.clip(-dz, 0, None)

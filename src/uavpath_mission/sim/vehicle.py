@@ -17,8 +17,10 @@ acceptance radius, so the item's param2 is not used). TAKEOFF climbs vertically 
 WAYPOINT flies to the item (lat/lon 0/0: here); DO_CHANGE_SPEED (param2 > 0) sets the speed; other
 DO/unknown commands, fence and rally items and ArduPilot's home (seq 0) are skipped. LAND flies at
 the current altitude over its point (0/0: here), descends to the item's altitude (the ground) and
-disarms; RETURN_TO_LAUNCH flies over where it armed at the current altitude (no RTL climb), descends,
-disarms. The legs of each item are ``mission.route.item_legs``, the flown-track check's too.
+disarms; RETURN_TO_LAUNCH climbs straight up to its return altitude ``rtl_alt_m`` above where it
+armed (the firmware's default RTL_ALT 15 m / RTL_RETURN_ALT 60 m unless given) when it is lower, flies
+over where it armed at that altitude, descends, disarms (``mission.route.rtl_legs``). The legs of each
+item are ``mission.route.item_legs``, the flown-track check's and the export's route check's too.
 LOITER_UNLIM flies to its point and holds (the mission stays ACTIVE). Frames 0/5 are AMSL, 3/6 above
 home; the mock has no terrain model, so 10/11 (above terrain) are read as above home.
 MISSION_ITEM_REACHED(seq) for each completed NAV command (LAND/RTL on touchdown; a loiter never).
@@ -59,7 +61,7 @@ from ..link.messages import (
 )
 from ..link.server import VehicleMissionServer
 from ..mission.items import Cmd, Firmware, MissionItem, deg_to_e7
-from ..mission.route import item_legs
+from ..mission.route import item_legs, return_alt_m
 
 MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_MISSION_START = 400, 176, 300
 MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED = 0, 2, 3
@@ -98,9 +100,13 @@ class MockVehicle:
     def __init__(self, *, firmware: Firmware, home: Home, system_id: int = 1, component_id: int = 1,
                  request_kind: str | None = None, storage: str | None = None, capacity: int = 700,
                  cruise_speed_mps: float = 10.0, climb_rate_mps: float = 3.0, descent_rate_mps: float = 1.5,
-                 refuse: dict[int, int] | None = None, pad_enu: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+                 refuse: dict[int, int] | None = None, pad_enu: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                 rtl_alt_m: float | None = None) -> None:
         if not all(math.isfinite(v) and v > 0 for v in (cruise_speed_mps, climb_rate_mps, descent_rate_mps)):
             raise ValueError("cruise speed, climb and descent rates must be finite numbers > 0")
+        if rtl_alt_m is not None and not (math.isfinite(rtl_alt_m) and rtl_alt_m >= 0):
+            raise ValueError("the RTL return altitude must be a finite number >= 0")
+        self.rtl_alt_m = return_alt_m(firmware, rtl_alt_m)  # its RTL_ALT / RTL_RETURN_ALT, in metres
         self.firmware, self.home = firmware, home
         self.system_id, self.component_id = system_id, component_id
         self.cruise_speed_mps, self.climb_rate_mps = cruise_speed_mps, climb_rate_mps
@@ -368,7 +374,8 @@ class MockVehicle:
         self._item = item
         if item.command == Cmd.DO_CHANGE_SPEED and math.isfinite(item.param2) and item.param2 > 0:
             self.speed_mps = float(item.param2)
-        self._legs = item_legs(item, seq, self.firmware, tuple(self._pos), self.frame, self._ground_z, self._launch)
+        self._legs = item_legs(item, seq, self.firmware, tuple(self._pos), self.frame, self._ground_z, self._launch,
+                               self.rtl_alt_m)
 
     def _fly_legs(self, budget: float) -> float:
         """Fly the item's legs for up to ``budget`` s: the time left once done, or -1 (under way, loitering)."""
