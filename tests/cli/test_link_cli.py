@@ -191,12 +191,16 @@ def test_an_empty_vehicle_downloads_into_a_plan_with_its_home_and_not_into_waypo
                     "what was downloaded)"), line
 
 
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
 def test_a_px4_download_carries_the_vehicles_home_into_plan_and_waypoints(tmp_path, with_fence_and_rally,
-                                                                          mock_vehicle):
+                                                                          mock_vehicle, backend):
+    if backend == "mavsdk":
+        pytest.importorskip("mavsdk")  # its telemetry plugin reads the home
+    download = ("download", "--backend", backend)
     _, conn = mock_vehicle(Firmware.PX4)
     assert cli("upload", with_fence_and_rally, "--connect", conn).code == 0
     target = tmp_path / "px4.plan"
-    r = cli("download", "--connect", conn, "-o", target)
+    r = cli(*download, "--connect", conn, "-o", target)
     assert r.code == 0 and "plannedHomePosition is null" not in r.out, r
     assert json.loads(target.read_text())["mission"]["plannedHomePosition"] == pytest.approx(HOME_ROW, abs=1e-7)
     back = qgc_plan.load(target)
@@ -206,7 +210,7 @@ def test_a_px4_download_carries_the_vehicles_home_into_plan_and_waypoints(tmp_pa
     assert cli("upload", target, "--connect", ardupilot).code == 0
     assert cli("upload", target, "--connect", conn).code == 0
     wp = tmp_path / "px4.waypoints"
-    r = cli("download", "--connect", conn, "-o", wp)
+    r = cli(*download, "--connect", conn, "-o", wp)
     assert r.code == 0 and "saved the 3 mission items" in one_line(r.out), r
     rows = [line.split("\t") for line in wp.read_text().splitlines()[1:]]
     assert len(rows) == 1 + 3 and rows[0][:4] == ["0", "1", "0", "16"]  # the home row, then the mission

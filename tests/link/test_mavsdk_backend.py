@@ -12,6 +12,7 @@ from uavpath_mission.errors import LinkError
 from uavpath_mission.geo.frames import Home
 from uavpath_mission.link.connections import parse_connection
 from uavpath_mission.link.mavsdk_link import (
+    MAVSDK_HOME_WAIT_S,
     clear_mavsdk,
     download_plan_mavsdk,
     from_mavsdk,
@@ -132,13 +133,63 @@ def test_upload_verify_download_clear(vehicle, built, firmware):
     assert [r for r, _ in got] == ["SUCCESS"] * 3
     assert [keys(items) for _, items in got] == [keys(sent.mission), keys(sent.fence), keys(sent.rally)]
 
-    back = download_plan_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, name="test")
+    # MAVSDK's server sends no HOME_POSITION (test_a_home_never_sent_stays_unknown): no need to wait for one
+    back, home = download_plan_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, home_wait_s=0.1, name="test")
     assert {n: keys(items) for n, items in back.items()} == {
         "mission": keys(sent.mission), "fence": keys(sent.fence), "rally": keys(sent.rally)}
     assert math.isnan(back["mission"][1 if firmware is Firmware.ARDUPILOT else 0].param4)  # take-off yaw unset
+    assert home is None
 
     clear_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, name="test")
-    assert download_plan_mavsdk(conn, timeout_s=TIMEOUT_S, name="test") == {"mission": (), "fence": (), "rally": ()}
+    assert download_plan_mavsdk(conn, timeout_s=TIMEOUT_S, home_wait_s=0.1, name="test") == (
+        {"mission": (), "fence": (), "rally": ()}, None)
+
+
+def test_a_home_never_sent_stays_unknown_and_is_waited_for_a_bounded_time(vehicle):
+    """MAVSDK's autopilot server answers no home request: the download still succeeds, with no home
+    (never a made-up one), after at most the bounded wait beside the transfers."""
+    conn = parse_connection(f"udpout:127.0.0.1:{vehicle.port}")
+    started = time.monotonic()
+    lists, home = download_plan_mavsdk(conn, firmware=Firmware.PX4, timeout_s=TIMEOUT_S, name="test")
+    assert home is None and set(lists) == {"mission", "fence", "rally"}
+    assert time.monotonic() - started < 2.5 + MAVSDK_HOME_WAIT_S  # the first heartbeat (1 Hz), then the wait
+
+
+@pytest.fixture
+def mock():
+    from uavpath_mission.sim.runner import embedded
+
+    runners = []
+
+    def start(firmware):
+        runner, conn = embedded(firmware, HOME)
+        runners.append(runner)
+        return runner, parse_connection(f"udpout:127.0.0.1:{conn.port}")
+    yield start
+    for r in runners:
+        r.stop()
+
+
+@pytest.mark.parametrize("firmware, with_mission", [(Firmware.PX4, True), (Firmware.PX4, False),
+                                                    (Firmware.ARDUPILOT, False), (Firmware.ARDUPILOT, True)],
+                         ids=["px4", "px4-empty", "ardupilot-empty", "ardupilot"])
+def test_download_reads_the_vehicles_home_through_telemetry(mock, firmware, with_mission):
+    """PX4 keeps home out of its mission and an empty ArduPilot has no item 0: the home is the mock's
+    HOME_POSITION, exactly. An ArduPilot mission's item 0 is its home, so there it is not read."""
+    runner, conn = mock(firmware)
+    if with_mission:
+        plan = replace(sample_plan(firmware), fence=(), rally=())
+        assert upload_plan_mavsdk(conn, plan, firmware=firmware, timeout_s=TIMEOUT_S, name="test")["mission"] > 0
+    lists, home = download_plan_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, name="test")
+    assert bool(lists["mission"]) == with_mission
+    if firmware is Firmware.ARDUPILOT and with_mission:
+        assert home is None and (lists["mission"][0].lat_deg, lists["mission"][0].lon_deg) == pytest.approx(
+            (HOME.lat_deg, HOME.lon_deg), abs=1e-7)
+        return
+    expected = runner.vehicle.home_position()
+    assert home is not None and (home.lat_e7, home.lon_e7, home.alt_mm) == (
+        expected.lat_e7, expected.lon_e7, expected.alt_mm)
+    assert (home.lat_deg, home.lon_deg, home.alt_amsl_m) == pytest.approx((HOME.lat_deg, HOME.lon_deg, HOME.alt_amsl_m))
 
 
 def test_listening_side_works_too():

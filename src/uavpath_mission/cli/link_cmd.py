@@ -190,9 +190,8 @@ def run_download(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> Ex
         from ..link.mavsdk_link import download_plan_mavsdk
 
         firmware = Firmware(args.link_firmware or "px4")
-        lists = download_plan_mavsdk(conn, firmware=firmware, timeout_s=args.timeout * (args.retries + 1),
-                                     name=conn.text)
-        home_position = None  # the MAVSDK backend reads no HOME_POSITION: home from ArduPilot's item 0 only
+        lists, home_position = download_plan_mavsdk(conn, firmware=firmware,
+                                                    timeout_s=args.timeout * (args.retries + 1), name=conn.text)
     else:
         from ..link.operations import download_plan
         from ..link.pymavlink_transport import PymavlinkTransport

@@ -19,12 +19,23 @@ What mavsdk 4.1.0 can do, checked against its own ``MissionRawServer`` on 127.0.
 
 MAVSDK runs each transfer with its own timeouts and retries (a few seconds); ``timeout_s`` bounds
 the wait for the vehicle's heartbeat and for the rally clear's ACK.
+
+A download reads the vehicle's home when the mission does not hold it (the rule of
+``operations.needs_home``): the ``telemetry`` plugin's home, which MAVSDK fills from HOME_POSITION
+only, asked for by MAVSDK itself (REQUEST_MESSAGE 242, four tries 0.5 s apart, queued behind its
+other requests at connection) as soon as the plugin exists, and taken from a HOME_POSITION the
+vehicle streams as well. The plugin is made before the lists are read, so that wait overlaps the
+transfers, and after them what is left of ``home_wait_s`` from its start is waited for. Without
+a finite latitude, longitude and altitude from the vehicle the home is not known: None, never
+made up.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import replace
@@ -33,12 +44,18 @@ from ..errors import LinkError
 from ..mission.convert import for_firmware
 from ..mission.items import Firmware, MissionItem, MissionPlan
 from .connections import Connection, to_mavsdk_url
-from .operations import LISTS, compare
+from .messages import Address, HomePosition
+from .operations import LISTS, compare, needs_home
 
 _UPLOAD = {"mission": "upload_mission", "fence": "upload_geofence", "rally": "upload_rally_points"}
 _DOWNLOAD = {"mission": "download_mission", "fence": "download_geofence", "rally": "download_rallypoints"}
 MAV_COMP_ID_AUTOPILOT1 = 1
 MAV_MISSION_ACCEPTED = 0
+# MAVSDK's own home request: four tries 0.5 s apart, the first up to about 1 s after the telemetry
+# plugin starts (observed with mavsdk 4.1.0 when the vehicle leaves its AUTOPILOT_VERSION request
+# unanswered), the last 2.5 s after; 3 s covers that and a round trip. MAVSDK's timings do not
+# follow --timeout, so neither does this.
+MAVSDK_HOME_WAIT_S = 3.0
 
 
 def to_mavsdk(item: MissionItem):
@@ -131,15 +148,64 @@ def upload_plan_mavsdk(conn: Connection, plan: MissionPlan, *, firmware: Firmwar
     return counts
 
 
+class _HomeWatch:
+    """The first home MAVSDK's telemetry plugin reports, as a ``HomePosition``; made, it has MAVSDK ask."""
+
+    def __init__(self, system) -> None:
+        from mavsdk.plugins.telemetry import Telemetry
+
+        self._lock, self._got = threading.Lock(), threading.Event()
+        self._home: HomePosition | None = None
+        self._addr = Address(system.get_system_id(), MAV_COMP_ID_AUTOPILOT1)
+        self._started_s = time.monotonic()
+        self._telemetry = Telemetry(system)  # kept: a dropped plugin is destroyed
+        self._sub = self._telemetry.subscribe_home(self._on_home)
+        # The answer to the request the plugin sent as it started can come before the subscription:
+        # MAVSDK then keeps it as the plugin's home but calls no subscriber (seen in about 1 run of 6).
+        self._take(self._telemetry.home())
+
+    def _on_home(self, home, _user_data) -> None:  # on MAVSDK's thread: must not raise
+        self._take(home)
+
+    def _take(self, home) -> None:
+        values = (home.latitude_deg, home.longitude_deg, home.absolute_altitude_m)
+        if not all(isinstance(v, float) and math.isfinite(v) for v in values):
+            return  # MAVSDK's "no home yet" is NaN: not a home
+        with self._lock:
+            if self._home is None:
+                self._home = HomePosition(self._addr, round(values[0] * 1e7), round(values[1] * 1e7),
+                                          round(values[2] * 1000))
+                self._got.set()
+
+    def wait(self, home_wait_s: float) -> HomePosition | None:
+        """The home, waiting until ``home_wait_s`` after the watch began at most."""
+        if not self._got.wait(max(0.0, self._started_s + home_wait_s - time.monotonic())):
+            self._take(self._telemetry.home())
+        self._telemetry.unsubscribe_home(self._sub)
+        with self._lock:
+            return self._home
+
+
 def download_plan_mavsdk(conn: Connection, *, firmware: Firmware | None = None, timeout_s: float,
-                         name: str = "the link") -> dict[str, tuple[MissionItem, ...]]:
-    """Mission, fence and rally as the vehicle holds them (``firmware`` is not needed to read them:
-    ArduPilot's home item comes back as seq 0 of the mission, as it is stored)."""
+                         home_wait_s: float = MAVSDK_HOME_WAIT_S, name: str = "the link"
+                         ) -> tuple[dict[str, tuple[MissionItem, ...]], HomePosition | None]:
+    """Mission, fence and rally as the vehicle holds them (ArduPilot's home item comes back as seq 0
+    of the mission, as it is stored), and the vehicle's home when the mission does not hold it, or
+    None (not asked for, or not sent within ``home_wait_s``). ``firmware`` None: MAVSDK's guess."""
+    from mavsdk import Autopilot
     from mavsdk.plugins.mission_raw import MissionRaw
 
     with _vehicle(conn, timeout_s, name) as system:
+        if firmware is None:
+            firmware = Firmware.ARDUPILOT if system.autopilot_type() == Autopilot.ARDUPILOT else Firmware.PX4
         mission_raw = MissionRaw(system)
-        return {list_name: _download(mission_raw, list_name, name) for list_name, _ in LISTS}
+        lists: dict[str, tuple[MissionItem, ...]] = {}
+        watch = None
+        for list_name, _ in LISTS:
+            if watch is None and needs_home(firmware, lists):
+                watch = _HomeWatch(system)
+            lists[list_name] = _download(mission_raw, list_name, name)
+        return lists, (watch.wait(home_wait_s) if watch is not None else None)
 
 
 def _clear_rally(system, timeout_s: float, name: str) -> None:

@@ -239,7 +239,7 @@ def download_plan(transport: Transport, options: LinkOptions = LinkOptions(), *,
     home = None
     lists: dict[str, tuple[MissionItem, ...]] = {}
     for list_name, mission_type in LISTS:
-        if home is None and _needs_home(vehicle, lists):
+        if home is None and needs_home(vehicle.firmware, lists):
             home = HomeClient(**_kw(vehicle, options, 0))
             start(home, transport)
         lists[list_name] = download_list(transport, vehicle, options, mission_type, name,
@@ -252,10 +252,10 @@ def download_plan(transport: Transport, options: LinkOptions = LinkOptions(), *,
     return vehicle, lists, outcome.home if outcome.ok else None
 
 
-def _needs_home(vehicle: Vehicle, lists: dict[str, tuple[MissionItem, ...]]) -> bool:
-    """Whether the vehicle must be asked for its home, given the lists downloaded so far: not for
-    ArduPilot until its mission is known to be empty (item 0 is its home)."""
-    if vehicle.firmware is not Firmware.ARDUPILOT:
+def needs_home(firmware: Firmware, lists: dict[str, tuple[MissionItem, ...]]) -> bool:
+    """Whether a vehicle must be asked for its home, given the lists downloaded so far: not for
+    ArduPilot until its mission is known to be empty (item 0 is its home). Both backends."""
+    if firmware is not Firmware.ARDUPILOT:
         return True
     return "mission" in lists and not lists["mission"]
 
