@@ -9,7 +9,8 @@ from worlds import problem_for
 from uavpath_mission.core.cost import segment_collision
 from uavpath_mission.core.graph import any_angle_tree, reduce_to, string_pull
 from uavpath_mission.world.decomposition import decompose
-from uavpath_mission.world.obstacles import Circle, Rectangle
+from uavpath_mission.world.obstacles import Circle, Rectangle, Sphere
+from uavpath_mission.world.terrain import Peak, Terrain
 from uavpath_mission.world.world import World
 
 ALT = 10.0
@@ -55,6 +56,62 @@ def test_tree_legs_are_clear_and_distances_add_up_along_them():
     # Behind the disc the tree bends: straight from the source would cross it.
     far = int(dec.cell_of(np.array([[30.0, 30.0, ALT]]))[0])
     assert parent[far] != source and dist[far] > np.linalg.norm(pos[far] - pos[source]) + 0.1
+
+
+def theta_star_twin(indptr, indices, pos, source, arrays):
+    """The tree the naive way: a heap of Python tuples and one check per leg, as it is asked for."""
+    import heapq
+
+    check_ground = arrays.terrain_on > 0.0
+    n = len(indptr) - 1
+    dist, parent, done = np.full(n, np.inf), np.full(n, -1), np.zeros(n, bool)
+    dist[source], parent[source] = 0.0, source
+
+    def sees(a, b):
+        inside, hits, below = segment_collision(pos[a], pos[b], arrays, check_ground)
+        return inside == 0.0 and hits == 0 and below == 0.0
+
+    heap = [(0.0, source)]
+    while heap:
+        _, u = heapq.heappop(heap)
+        if done[u]:
+            continue
+        done[u] = True
+        pu = parent[u]
+        for v in indices[indptr[u]:indptr[u + 1]]:
+            if done[v]:
+                continue
+            via = pu if pu != u and sees(pu, v) else (u if sees(u, v) else -1)
+            if via < 0:
+                continue
+            step = math.sqrt(sum((pos[v, i] - pos[via, i]) ** 2 for i in range(3)))
+            if dist[via] + step < dist[v]:
+                dist[v], parent[v] = dist[via] + step, via
+                heapq.heappush(heap, (dist[v], v))
+    return dist, parent
+
+
+@pytest.mark.parametrize("case", ["2d", "3d-terrain"])
+def test_the_batched_tree_is_the_naive_one_bit_for_bit(case):
+    # The kernel checks a node's legs in batches, every edge up front; its tree must be the one
+    # that checking each leg when Theta* asks for it gives.
+    if case == "2d":
+        world = flat(Circle((20.0, 20.0), 8.0), Rectangle((5.0, 25.0), (15.0, 30.0)), Circle((30.0, 8.0), 4.0))
+        start, level = (1.0, 1.0, ALT), 3
+    else:
+        world = World(3, (0.0, 0.0, 0.0), (40.0, 40.0, 30.0),
+                      (Sphere((20.0, 20.0, 12.0), 6.0), Sphere((10.0, 28.0, 8.0), 4.0)),
+                      terrain=Terrain((Peak(9.0, (12.0, 12.0), 40.0), Peak(6.0, (30.0, 25.0), 60.0))))
+        start, level = (1.0, 1.0, 2.0), 2
+    p = problem_for(world, start, (39.0, 39.0, start[2]), margin_m=0.5, min_agl_m=1.0, max_agl_m=28.0)
+    dec = decompose(world, p.arrays, shape="square", level=level)
+    source = int(dec.cell_of(np.array([start]))[0])
+    pos = np.ascontiguousarray(dec.centres.copy())
+    pos[source] = start
+    dist, parent = any_angle_tree(dec.indptr, dec.indices, pos, source, p.arrays)
+    twin_dist, twin_parent = theta_star_twin(dec.indptr, dec.indices, pos, source, p.arrays)
+    assert np.array_equal(parent, twin_parent) and np.array_equal(dist, twin_dist)
+    assert np.count_nonzero(parent >= 0) > 10 and np.any((parent >= 0) & (parent != source))
 
 
 def test_string_pull_keeps_only_the_vertices_an_obstacle_needs():

@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from ._jit import kernel
-from .cost import segment_collision
+from .cost import GROUND_ALL, GROUND_NONE, _rows_terms, segment_collision
 
 
 @kernel
@@ -14,6 +14,17 @@ def _clear(a, b, world):
     """True when the segment a-b misses every inflated solid and stays in the ground band."""
     inside, hits, below = segment_collision(a, b, world, world.terrain_on > 0.0)
     return inside == 0.0 and hits == 0 and below == 0.0
+
+
+@kernel
+def _clear_all(segs, count, world, terms, clear):
+    """``clear[i] = _clear(segs[i, 0], segs[i, 1], world)`` for ``i < count``, in one call of the
+    cost kernel (``terms``: its scratch). Called leg by leg, the call's own cost (the world's
+    arrays taken and released, its buffers allocated: ~0.8 us) was most of a check."""
+    mode = np.int64(GROUND_ALL if world.terrain_on > 0.0 else GROUND_NONE)
+    _rows_terms(segs, np.int64(0), np.int64(count), world, math.inf, mode, terms, np.int64(0))
+    for i in range(count):
+        clear[i] = terms[i, 1] == 0.0 and terms[i, 2] == 0.0 and terms[i, 3] == 0.0
 
 
 @kernel
@@ -25,11 +36,27 @@ def any_angle_tree(indptr, indices, pos, source, world):
     on a 4-connected grid every monotone staircase has the same length, and the corridor a
     plain Dijkstra picks is decided by ties, not by geometry. Every leg of the tree is checked
     exactly (``_clear``); an unreached node has parent -1.
+
+    The checks are batched (``_clear_all``), with the same answers: every edge u -> v up front in
+    one call (cheaper than one call per node, though some are never asked for), and the legs from
+    a node's parent to its open neighbours in one call when the node is settled. The 2-D and
+    sphere trees of the shipped scenarios got 2x faster; fig12's, whose ground tests dominate,
+    about even.
     """
     n = indptr.shape[0] - 1
     dist = np.full(n, np.inf)
     parent = np.full(n, -1, dtype=np.int64)
     done = np.zeros(n, dtype=np.bool_)
+    n_edges = indices.shape[0]
+    segs = np.empty((max(n_edges, 1), 2, 3))
+    for u in range(n):
+        for e in range(indptr[u], indptr[u + 1]):
+            segs[e, 0] = pos[u]
+            segs[e, 1] = pos[indices[e]]
+    terms = np.empty((max(n_edges, 1), 5))
+    edge_clear = np.zeros(max(n_edges, 1), dtype=np.bool_)
+    _clear_all(segs, n_edges, world, terms, edge_clear)
+    from_parent = np.zeros(max(n_edges, 1), dtype=np.bool_)
     dist[source] = 0.0
     parent[source] = source
     heap = [(0.0, source)]
@@ -39,13 +66,23 @@ def any_angle_tree(indptr, indices, pos, source, world):
             continue
         done[u] = True
         pu = parent[u]
+        if pu != u:
+            m = 0
+            for e in range(indptr[u], indptr[u + 1]):
+                if not done[indices[e]]:
+                    segs[m, 0] = pos[pu]
+                    segs[m, 1] = pos[indices[e]]
+                    m += 1
+            _clear_all(segs, m, world, terms, from_parent)
+        q = -1
         for e in range(indptr[u], indptr[u + 1]):
             v = indices[e]
             if done[v]:
                 continue
-            if pu != u and _clear(pos[pu], pos[v], world):
+            q += 1
+            if pu != u and from_parent[q]:
                 via = pu
-            elif _clear(pos[u], pos[v], world):
+            elif edge_clear[e]:
                 via = u
             else:
                 continue
