@@ -29,7 +29,7 @@ from uavpath_mission.link.messages import (
 from uavpath_mission.mission.build import MissionPolicy, build_mission
 from uavpath_mission.mission.energy import mission_budget
 from uavpath_mission.mission.items import Cmd, Firmware, MissionItem, deg_to_e7
-from uavpath_mission.sim.vehicle import MockVehicle
+from uavpath_mission.sim.vehicle import HOME_PERIOD_S, MockVehicle
 
 AP, PX4 = Firmware.ARDUPILOT, Firmware.PX4
 HOME = Home(-35.363261, 149.165230, 584.0)
@@ -170,6 +170,28 @@ def test_request_message_242_sends_the_home_position_and_other_ids_are_unsupport
     assert sim.command(512, math.nan).result == 3
     # the mission is untouched, and an empty ArduPilot vehicle still says where home is
     assert sim.v.server.lists["mission"] == () and not sim.v.armed
+
+
+@pytest.mark.parametrize("firmware", [AP, PX4])
+def test_px4_streams_its_home_position_unasked_and_ardupilot_does_not(firmware):
+    """PX4 sends HOME_POSITION when its home is set and then at 0.5 Hz, so a ground station gets it
+    without asking; ArduPilot only when asked. A reboot sets the home again: sent at once."""
+    sim = Sim(vehicle(firmware))
+    t0 = sim.now
+    sim.run(t0 + 9.0)
+    homes = sim.said(HomePosition)
+    if firmware is AP:
+        assert homes == []
+        return
+    period = HOME_PERIOD_S[PX4]
+    assert [t - t0 for t, _ in homes] == pytest.approx([k * period for k in range(int(9.0 / period) + 1)])
+    assert all(m == sim.v.home_position() and m.addr.target_system == 0 for _, m in homes)  # broadcast
+    sim.v.reboot(sim.now)
+    rebooted = sim.now
+    sim.run(rebooted + 0.5)
+    assert [t for t, _ in sim.said(HomePosition, since=rebooted)] == pytest.approx([rebooted])
+    out = sim.operate(HomeClient())  # a request may be answered by the stream or the reply: the same home
+    assert out.ok and out.home == sim.v.home_position()
 
 
 def test_messages_to_another_system_are_ignored():

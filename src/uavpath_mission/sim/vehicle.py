@@ -32,7 +32,9 @@ ground), DO_SET_MODE (176; param1 must have MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, p
 mode; PX4: param2 < 256 is the main mode, param3 the sub mode): AUTO starts the mission if armed;
 MISSION_START (300; param1 > 0: first item) arms, sets AUTO and starts, DENIED without a mission.
 REQUEST_MESSAGE (512) with param1 242 sends HOME_POSITION (the mock's fixed home) and ACK ACCEPTED,
-as both firmwares do; any other message id gets ACK UNSUPPORTED. The rest goes to the server (it
+as both firmwares do; any other message id gets ACK UNSUPPORTED. The PX4 flavour also streams
+HOME_POSITION unasked, as PX4 does: once its home is set (at start, and after a reboot; the mock's
+home never changes after that) and then at PX4's default 0.5 Hz. The rest goes to the server (it
 answers DO_SET_MISSION_CURRENT).
 
 ``reboot(now_s)`` is a power cycle: the server's ``power_cycle`` (the lists stay as stored, the
@@ -78,6 +80,7 @@ REQUEST_KIND = {Firmware.ARDUPILOT: "legacy", Firmware.PX4: "int"}  # ArduPilot 
 PHYSICS_DT_S = 0.1
 HEARTBEAT_PERIOD_S = 1.0
 POSITION_PERIOD_S = {True: 0.2, False: 1.0}  # armed, disarmed
+HOME_PERIOD_S = {Firmware.PX4: 2.0}  # PX4's HOME_POSITION stream (0.5 Hz); the ArduPilot flavour: when asked
 ON_GROUND_M = 0.05
 NAV_REACHED = frozenset({Cmd.NAV_TAKEOFF, Cmd.NAV_WAYPOINT, Cmd.NAV_LAND, Cmd.NAV_RETURN_TO_LAUNCH})
 
@@ -129,7 +132,7 @@ class MockVehicle:
         self._item: MissionItem | None = None  # the item ``_legs`` were made for
         self._legs: list[tuple[float, float, float]] = []
         self._boot_s: float | None = None
-        self._next_hb_s = self._next_pos_s = math.inf
+        self._next_hb_s = self._next_pos_s = self._next_home_s = math.inf
         self._stepping, self._step0_s, self._steps = False, 0.0, 0  # steps at _step0_s + k * dt while flying
         self._last_current: tuple | None = None
 
@@ -162,14 +165,16 @@ class MockVehicle:
     @property
     def deadline_s(self) -> float | None:
         server = self.server.deadline_s
-        return None if self._boot_s is None else min(self._next_hb_s, self._next_pos_s, math.inf if server is None
-                                                      else server, self._next_step_s if self._stepping else math.inf)
+        return None if self._boot_s is None else min(self._next_hb_s, self._next_pos_s, self._next_home_s,
+                                                      math.inf if server is None else server,
+                                                      self._next_step_s if self._stepping else math.inf)
 
     def start(self, now_s: float) -> list[Message]:
         if self._boot_s is not None:
             return []
         self._boot_s = now_s
         self._next_hb_s, self._next_pos_s = now_s + HEARTBEAT_PERIOD_S, now_s + POSITION_PERIOD_S[False]
+        self._next_home_s = now_s if self.firmware in HOME_PERIOD_S else math.inf  # home is set: send it
         return self._out([self.heartbeat(), self._current_message(), self._position_message(now_s)])
 
     def receive(self, message: Message, now_s: float) -> list[Message]:
@@ -196,6 +201,9 @@ class MockVehicle:
         if now_s >= self._next_pos_s:
             self._next_pos_s = _next(self._next_pos_s, POSITION_PERIOD_S[self.armed], now_s)
             out.append(self._position_message(now_s))
+        if now_s >= self._next_home_s:
+            self._next_home_s = _next(self._next_home_s, HOME_PERIOD_S[self.firmware], now_s)
+            out.append(self.home_position())
         return self._out(out)
 
     def reboot(self, now_s: float) -> None:
@@ -210,6 +218,7 @@ class MockVehicle:
         self._last_current = None  # so the next answer carries a MISSION_CURRENT
         self._boot_s = now_s  # GLOBAL_POSITION_INT's time_boot_ms counts from 0 again
         self._next_hb_s, self._next_pos_s = now_s + HEARTBEAT_PERIOD_S, now_s + POSITION_PERIOD_S[False]
+        self._next_home_s = now_s if self.firmware in HOME_PERIOD_S else math.inf
 
     @property
     def _own(self) -> tuple[int, int]:
