@@ -91,27 +91,21 @@ def rtl_alt_of(scenario: Scenario, args: argparse.Namespace) -> tuple[float, str
         return scenario.vehicle.rtl_alt_m, f"vehicle.rtl_alt_m = {scenario.vehicle.rtl_alt_m:g}"
     firmware = Firmware(args.firmware)
     default = DEFAULT_RTL_ALT_M[firmware]
-    name = "ArduPilot" if firmware is Firmware.ARDUPILOT else "PX4"
-    return default, (f"{name}'s default return altitude {RTL_PARAMETER[firmware]} = {default:g} m; "
-                     "give your vehicle's with --rtl-alt or vehicle.rtl_alt_m")
+    return default, (f"{_firmware_name(firmware)}'s default return altitude {RTL_PARAMETER[firmware]} = "
+                     f"{default:g} m; give your vehicle's with --rtl-alt or vehicle.rtl_alt_m")
 
 
 def build_export(scenario: Scenario, path: np.ndarray, args: argparse.Namespace) -> Export:
     """Items, range check and file contents for a validated ``path``; nothing is written."""
     v = scenario.vehicle
     path = np.asarray(path, dtype=float)
-    ground = np.zeros(len(path))  # a 2-D world flies over flat ground at the home altitude
-    if scenario.world.has_ground:
-        ground = np.asarray(scenario.world.terrain.height_at(path[:, 0], path[:, 1]), dtype=float)
+    ground = _ground_under(scenario, path)
     rtl_alt_m, _ = rtl_alt_of(scenario, args)
     policy = MissionPolicy(firmware=Firmware(args.firmware), frame=args.frame, end=args.end,
                            takeoff_alt_m=args.takeoff_alt, cruise_speed_mps=v.cruise_speed_mps,
                            acceptance_radius_m=acceptance_radius_m(v.safety_margin_m), max_leg_m=v.max_leg_m)
     try:
-        budget = mission_budget(path, op_range_m=v.op_range_m, cruise_speed_mps=v.cruise_speed_mps,
-                                climb_rate_mps=v.climb_rate_mps, descent_rate_mps=v.descent_rate_mps,
-                                takeoff_alt_m=args.takeoff_alt, end=args.end, reserve=args.reserve,
-                                ground_m=ground, rtl_alt_m=rtl_alt_m)
+        budget = _budget(scenario, path, args, rtl_alt_m)
         plan = build_mission(path, scenario.home, policy, ground)
     except MissionTooLongError as exc:
         if exc.max_leg_m is None:  # not the user's key: the planned path itself is too long a mission
@@ -139,6 +133,21 @@ def build_export(scenario: Scenario, path: np.ndarray, args: argparse.Namespace)
     qgc_plan.loads(texts[".plan"], f"{scenario.name}.plan")
     wpl.loads(texts[".waypoints"], f"{scenario.name}.waypoints", plan.firmware, home=plan.home)
     return Export(plan, budget, texts, rtl_alt_m)
+
+
+def _ground_under(scenario: Scenario, path: np.ndarray) -> np.ndarray:
+    """The ground under each path point; a 2-D world flies over flat ground at the home altitude."""
+    if not scenario.world.has_ground:
+        return np.zeros(len(path))
+    return np.asarray(scenario.world.terrain.height_at(path[:, 0], path[:, 1]), dtype=float)
+
+
+def _budget(scenario: Scenario, path: np.ndarray, args: argparse.Namespace, rtl_alt_m: float) -> MissionBudget:
+    v = scenario.vehicle
+    return mission_budget(path, op_range_m=v.op_range_m, cruise_speed_mps=v.cruise_speed_mps,
+                          climb_rate_mps=v.climb_rate_mps, descent_rate_mps=v.descent_rate_mps,
+                          takeoff_alt_m=args.takeoff_alt, end=args.end, reserve=args.reserve,
+                          ground_m=_ground_under(scenario, path), rtl_alt_m=rtl_alt_m)
 
 
 def mission_route_enu(plan: MissionPlan, scenario: Scenario, rtl_alt_m: float | None = None) -> np.ndarray:
@@ -176,31 +185,41 @@ def _check_route(plan: MissionPlan, scenario: Scenario, args: argparse.Namespace
     or a return through a building, must not be exported. The range and the longest leg are the
     planned path's (checked above, the range with its reserve).
     """
-    from ..safety.validator import PathLimits, validate_path  # not at import: `plan --help` stays light
-
-    v = scenario.vehicle
-    limits = PathLimits(v.safety_margin_m, v.min_agl_m, v.max_agl_m, math.inf)
     rtl_alt_m, rtl_source = rtl_alt_of(scenario, args)
     chosen = [f"--takeoff-alt {args.takeoff_alt:g}"] if args.takeoff_alt is not None else []
     chosen += [f"--end {args.end}"] if args.end != "land" else []
     chosen += [rtl_source] if args.end == "rtl" else []  # where the return altitude came from
     listed = f"{', '.join(chosen[:-1])} and {chosen[-1]}" if len(chosen) > 1 else "".join(chosen)
     where = f"the mission's route (with {listed})" if chosen else "the mission's route"
-    world = scenario.world
-    if world.dimensions == 2 and args.end == "rtl" and rtl_alt_m > world.altitude_m + POSITION_TOL_M:
-        # The route below flattens a 2-D world's vertical climbs, but this way home would be flown
-        # level above the one altitude the world describes, where the flown-track check (which
-        # holds a 2-D track to that altitude) would reject it.
-        raise InputError(f"{scenario.source}: {where} is not valid: the vehicle would fly home at "
-                         f"{rtl_alt_m:g} m, above this 2-D world's altitude_m {world.altitude_m:g} m "
-                         f"(--rtl-alt {world.altitude_m:g} or lower returns at it)")
-    report = validate_path(mission_route_enu(plan, scenario, rtl_alt_m), world, limits)
-    if report.ok:
+    problem = _route_problem(plan, scenario, args.end, rtl_alt_m)
+    if problem is None:
         return
-    message = f"{scenario.source}: {where} is not valid: {report.first()}"
+    message = f"{scenario.source}: {where} is not valid: {problem}"
     if chosen:  # the options made it so: bad input
         raise InputError(message)
     raise PlanningError(message)
+
+
+def _route_problem(plan: MissionPlan, scenario: Scenario, end: str, rtl_alt_m: float) -> str | None:
+    """Why the independent validator rejects the route ``plan``'s items fly (an RTL returning at
+    ``rtl_alt_m``), or None when it accepts it."""
+    from ..safety.validator import PathLimits, validate_path  # not at import: `plan --help` stays light
+
+    v = scenario.vehicle
+    world = scenario.world
+    if world.dimensions == 2 and end == "rtl" and rtl_alt_m > world.altitude_m + POSITION_TOL_M:
+        # The route below flattens a 2-D world's vertical climbs, but this way home would be flown
+        # level above the one altitude the world describes, where the flown-track check (which
+        # holds a 2-D track to that altitude) would reject it.
+        return (f"the vehicle would fly home at {rtl_alt_m:g} m, above this 2-D world's altitude_m "
+                f"{world.altitude_m:g} m (--rtl-alt {world.altitude_m:g} or lower returns at it)")
+    limits = PathLimits(v.safety_margin_m, v.min_agl_m, v.max_agl_m, math.inf)
+    report = validate_path(mission_route_enu(plan, scenario, rtl_alt_m), world, limits)
+    return None if report.ok else report.first()
+
+
+def _firmware_name(firmware: Firmware) -> str:
+    return "ArduPilot" if firmware is Firmware.ARDUPILOT else "PX4"
 
 
 def export_summary(export: Export, args: argparse.Namespace) -> dict[str, Any]:
