@@ -222,6 +222,61 @@ def _firmware_name(firmware: Firmware) -> str:
     return "ArduPilot" if firmware is Firmware.ARDUPILOT else "PX4"
 
 
+@dataclass
+class VehicleCheck:
+    """``plan --upload``'s check of the mission as the link will send it (``upload_plan(check=...)``),
+    run once the vehicle's heartbeat has named its firmware and before any item is sent.
+
+    An RTL with no ``--rtl-alt`` and no ``vehicle.rtl_alt_m`` was checked at ``--firmware``'s
+    default return altitude, but the link converts the items for a vehicle of the other firmware,
+    and that vehicle climbs to its own default (PX4's 60 m, not ArduPilot's 15 m), which nobody
+    checked. So for such a vehicle the route and the range are checked again at its default; a
+    failure is InputError (exit 2: the options do not match the vehicle, as a terrain frame sent
+    to PX4 is), and nothing is uploaded. A given return altitude is the vehicle's on either
+    firmware, and the export checked it: nothing to do then."""
+
+    scenario: Scenario
+    path: np.ndarray
+    args: argparse.Namespace
+    link: str  # the connection, for the message
+    rechecked: MissionBudget | None = None  # the range at the vehicle's default, once its return passed there
+    rechecked_rtl_alt_m: float | None = None  # that default
+
+    def __call__(self, plan: MissionPlan) -> None:
+        args, scenario = self.args, self.scenario
+        checked = Firmware(args.firmware)
+        if (args.end != "rtl" or plan.firmware is checked or args.rtl_alt is not None
+                or scenario.vehicle.rtl_alt_m is not None):
+            return
+        theirs = argparse.Namespace(**{**vars(args), "firmware": plan.firmware.value})
+        rtl_alt_m, _ = rtl_alt_of(scenario, theirs)
+        problem = _route_problem(plan, scenario, args.end, rtl_alt_m)
+        budget = _budget(scenario, np.asarray(self.path, dtype=float), theirs, rtl_alt_m)
+        if problem is not None:
+            problem = f"its route is not valid: {problem}"
+        else:
+            try:
+                check_budget(budget)  # the climb to a higher return altitude and back down costs range
+            except PlanningError as exc:
+                problem = f"the {exc}"
+        if problem is not None:
+            ours, vehicle = _firmware_name(checked), _firmware_name(plan.firmware)
+            raise InputError(
+                f"{self.link}: the vehicle is {vehicle} (its heartbeat), but the mission's RTL return was checked "
+                f"at {ours}'s default {RTL_PARAMETER[checked]} = {DEFAULT_RTL_ALT_M[checked]:g} m; at {vehicle}'s "
+                f"default {RTL_PARAMETER[plan.firmware]} = {rtl_alt_m:g} m {problem}; nothing was uploaded (plan "
+                f"with --firmware {plan.firmware.value}, or give the vehicle's return altitude with --rtl-alt M "
+                "or vehicle.rtl_alt_m)")
+        self.rechecked, self.rechecked_rtl_alt_m = budget, rtl_alt_m
+
+    def summary(self) -> dict[str, Any]:
+        """What was checked again for the vehicle (``plan``'s upload summary), or {}."""
+        if self.rechecked is None:
+            return {}
+        return {"rtl_alt_m": self.rechecked_rtl_alt_m, "length_m": self.rechecked.length_m,
+                "required_m": self.rechecked.required_m, "flight_time_s": self.rechecked.flight_time_s}
+
+
 def export_summary(export: Export, args: argparse.Namespace) -> dict[str, Any]:
     b = export.budget
     return {

@@ -82,17 +82,18 @@ def fly(args: argparse.Namespace, stderr: TextIO, scenario: Scenario | None, tim
 
 
 def upload_and_fly(plan, scenario: Scenario, args: argparse.Namespace, stderr: TextIO,
-                   time_limit_s: float, rtl_alt_m: float | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
-    """``plan --upload CONN --fly``: upload and verify, then fly on the same link (for ``sim`` the
-    same embedded mock, its return altitude ``rtl_alt_m``: the one the export checked); (upload
-    summary, fly summary), or LinkError."""
+                   time_limit_s: float, rtl_alt_m: float | None = None,
+                   check=None) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``plan --upload CONN --fly``: upload and verify (``check``: as ``link_cmd.upload``), then fly
+    on the same link (for ``sim`` the same embedded mock, its return altitude ``rtl_alt_m``: the one
+    the export checked); (upload summary, fly summary), or LinkError."""
     if args.connect.kind != "sim":
-        return upload(plan, args, stderr), fly(args, stderr, scenario, time_limit_s, rtl_alt_m)
+        return upload(plan, args, stderr, check), fly(args, stderr, scenario, time_limit_s, rtl_alt_m)
     # The mock stands where the mission takes off, as a vehicle would be put on the start pad.
     pad = launch_point(plan.mission, LocalFrame(plan.home))
     with embedded_args(args, stderr, firmware=plan.firmware, home=plan.home, pad_enu=pad,
                        rtl_alt_m=rtl_alt_m) as sim_args:
-        up = upload(plan, sim_args, stderr)
+        up = upload(plan, sim_args, stderr, check)
         flown = fly(sim_args, stderr, scenario, time_limit_s, rtl_alt_m)
     sim = {"connection": f"{args.connect.text} (embedded mock vehicle, no hardware)", "simulated": True}
     return {**up, **sim}, {**flown, **sim}

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -110,12 +111,14 @@ class _Bar:
             self.stream.write("\n")
 
 
-def upload(plan: MissionPlan, args: argparse.Namespace, stderr: TextIO) -> dict[str, Any]:
-    """Upload ``plan`` over ``args.connect`` and verify it; the summary, or LinkError."""
+def upload(plan: MissionPlan, args: argparse.Namespace, stderr: TextIO,
+           check: Callable[[MissionPlan], None] | None = None) -> dict[str, Any]:
+    """Upload ``plan`` over ``args.connect`` and verify it; the summary, or LinkError. ``check``:
+    run on the plan as it will be sent, once the vehicle's firmware is known (``upload_plan``)."""
     if args.connect.kind == "sim":  # an embedded mock vehicle instead of a link
         firmware = Firmware(args.link_firmware) if args.link_firmware else plan.firmware
         with embedded_args(args, stderr, firmware=firmware, home=plan.home if plan.home_known else None) as sim_args:
-            summary = upload(plan, sim_args, stderr)
+            summary = upload(plan, sim_args, stderr, check)
         return {**summary, "connection": f"{args.connect.text} (embedded mock vehicle, no hardware)",
                 "simulated": True}
     conn = args.connect
@@ -134,7 +137,7 @@ def upload(plan: MissionPlan, args: argparse.Namespace, stderr: TextIO) -> dict[
     bar = _Bar(stderr)
     transport = PymavlinkTransport.open(conn, signing_key=args.signing_key)
     try:
-        report = upload_plan(transport, plan, _options(args), name=conn.text, progress=bar)
+        report = upload_plan(transport, plan, _options(args), name=conn.text, progress=bar, check=check)
     finally:
         bar.close()
         transport.close()

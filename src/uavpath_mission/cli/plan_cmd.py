@@ -21,7 +21,7 @@ from ..scenario.load import (
 )
 from .args import check_out_dir, check_plot_target, positive_int
 from .exit_codes import ExitCode
-from .export import add_export_arguments, build_export, export_summary
+from .export import VehicleCheck, add_export_arguments, build_export, export_summary
 from .link_cmd import add_link_arguments, upload
 from .progress import ProgressBar
 from .render import plan_summary, summary_table
@@ -139,17 +139,21 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
 
     upload_error = None
     if export is not None and args.connect is not None:
-        # Only a validated path that became a checked mission gets here; upload() verifies it.
+        # Only a validated path that became a checked mission gets here; upload() verifies it, and
+        # `check` re-checks an RTL for a vehicle of the other firmware before anything is sent.
+        check = VehicleCheck(scenario, result.path, args, args.connect.text)
         try:
             if args.fly:  # --fly: upload, verify, then fly on the same link (time limit: 2x the budget + 60 s)
                 summary["upload"], summary["fly"] = _fly().upload_and_fly(
                     export.plan, scenario, args, stderr, 2.0 * export.budget.flight_time_s + 60.0,
-                    rtl_alt_m=export.rtl_alt_m)
+                    rtl_alt_m=export.rtl_alt_m, check=check)
             else:
-                summary["upload"] = upload(export.plan, args, stderr)
+                summary["upload"] = upload(export.plan, args, stderr, check)
         except LinkError as exc:
             upload_error = str(exc)
             summary["upload_error"] = upload_error
+        if check.summary() and "upload" in summary:  # the return as this vehicle flies it, checked
+            summary["upload"]["rechecked"] = check.summary()
     if args.json:
         stdout.write(json.dumps(summary) + "\n")
     else:

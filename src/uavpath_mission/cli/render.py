@@ -77,7 +77,11 @@ def summary_table(s: dict[str, Any]) -> str:
     if s.get("upload"):
         u = s["upload"]
         verified = ", ".join(f"{n} {k}" for k, n in u["verified"].items())
-        rows.append(("upload", f"verified on {u['connection']} ({u['firmware']}, {u['backend']}): {verified} items"))
+        r = u.get("rechecked")  # a vehicle of the other firmware: its RTL at its own default return altitude
+        rechecked = ("" if not r else f"; RTL return checked again at the vehicle's default {r['rtl_alt_m']:g} m "
+                                      f"(flies {r['length_m']:.0f} m, needs {r['required_m']:.0f} m of range)")
+        rows.append(("upload", f"verified on {u['connection']} ({u['firmware']}, {u['backend']}): {verified} items"
+                               f"{rechecked}"))
     if s.get("upload_error"):
         rows.append(("upload", f"FAILED: {s['upload_error']}"))
     if s["files"]:

@@ -138,13 +138,21 @@ def download_list(transport: Transport, vehicle: Vehicle, options: LinkOptions, 
 
 
 def upload_plan(transport: Transport, plan: MissionPlan, options: LinkOptions = LinkOptions(), *,
-                name: str = "the link", progress: Progress | None = None) -> UploadReport:
+                name: str = "the link", progress: Progress | None = None,
+                check: Callable[[MissionPlan], None] | None = None) -> UploadReport:
     """Upload every non-empty list of ``plan`` (mission, fence, rally), download each back and
-    compare; raises LinkError unless the vehicle holds exactly what was sent."""
+    compare; raises LinkError unless the vehicle holds exactly what was sent.
+
+    ``check`` is called with the plan as it will be sent (made fit for the vehicle's firmware,
+    which only the heartbeat tells) before anything is sent, and refuses it by raising. The link
+    knows no world, so what the caller validated for one firmware it re-checks there for the
+    vehicle's (an RTL climbs to the vehicle's own return altitude)."""
     started = time.monotonic()
     vehicle = find_vehicle(transport, options, name, fallback=plan.firmware)
     plan = for_firmware(plan, vehicle.firmware, name)
     check_wire(plan, name)
+    if check is not None:
+        check(plan)
     counts = {}
     for list_name, mission_type in LISTS:
         items = tuple(replace(it, mission_type=mission_type) for it in getattr(plan, list_name))

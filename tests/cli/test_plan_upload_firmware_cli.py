@@ -1,0 +1,153 @@
+"""``plan --end rtl --upload CONN`` to a vehicle whose heartbeat names the other firmware: the link
+converts the items for it, and that vehicle climbs to its own default return altitude, so the
+return is checked again there before anything is sent. The real mock on 127.0.0.1 UDP."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uavpath_mission.cli.main import main
+from uavpath_mission.mission.items import Cmd, Firmware
+from uavpath_mission.safety.validator import PathLimits, validate_path
+from uavpath_mission.scenario.load import load_scenario
+
+FIG11 = Path(__file__).parents[2] / "missions" / "fig11_spheres_3d.toml"  # its ArduPilot RTL is clear
+# The firmwares' documented defaults (ArduPilot RTL_ALT 1500 cm, PX4 RTL_RETURN_ALT 60 m), written
+# out here rather than read from the code under test.
+DEFAULT_RTL_ALT_M = {Firmware.ARDUPILOT: 15.0, Firmware.PX4: 60.0}
+
+
+def cli(*argv) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    code = main([str(a) for a in argv], stdout=out, stderr=err)
+    return code, out.getvalue(), err.getvalue()
+
+
+def one_line(text: str) -> str:
+    assert text.count("\n") == 1 and "Traceback" not in text, text
+    return text.strip()
+
+
+def way_home(scenario_path: Path, rtl_alt_m: float) -> str | None:
+    """The validator's first word on an RTL from the goal at ``rtl_alt_m`` (None: clear), by the
+    documented rule spelled out again: up to the return altitude above the pad unless higher, level
+    over the pad, down."""
+    s = load_scenario(scenario_path)
+    v = s.vehicle
+    up = max(s.goal[2], s.start[2] + rtl_alt_m)
+    home = np.array([s.goal, (*s.goal[:2], up), (*s.start[:2], up), s.start], float)
+    report = validate_path(home, s.world, PathLimits(v.safety_margin_m, v.min_agl_m, v.max_agl_m, math.inf))
+    return None if report.ok else report.first()
+
+
+@pytest.fixture
+def vehicle():
+    """Start a mock of a firmware at a scenario's home (its start pad) on a free UDP port."""
+    from uavpath_mission.sim.runner import embedded
+
+    runners = []
+
+    def start(firmware: Firmware, scenario_path: Path = FIG11, **kw):
+        runner, conn = embedded(firmware, load_scenario(scenario_path).home, **kw)
+        runners.append(runner)
+        return runner, f"udpout:127.0.0.1:{conn.port}"
+    yield start
+    for r in runners:
+        r.stop()
+
+
+def holds(conn: str, tmp_path: Path) -> int:
+    """How many mission items the vehicle holds, downloaded back over the link."""
+    code, out, err = cli("download", "--connect", conn, "-o", tmp_path / "back.plan", "--json")
+    assert code == 0, err
+    return json.loads(out)["items"]["mission"]
+
+
+def tall(tmp_path: Path, op_range_m: float | None = None) -> Path:
+    """fig11 with a ceiling above PX4's default return altitude (and optionally a shorter range)."""
+    s = load_scenario(FIG11)
+    ceiling = s.start[2] + DEFAULT_RTL_ALT_M[Firmware.PX4] + 2 * s.vehicle.safety_margin_m + 5.0
+    text, raised = re.subn(r"(\[bounds\]\nmin = \[[^]]*\]\nmax = \[[^,]*,[^,]*, )[^]]*\]", rf"\g<1>{ceiling:.1f}]",
+                           FIG11.read_text())
+    assert raised == 1
+    if op_range_m is not None:
+        text = text.replace("op_range_m = 3500.0", f"op_range_m = {op_range_m:.1f}")
+    path = tmp_path / "fig11_tall.toml"
+    path.write_text(text)
+    return path
+
+
+def test_controls_fig11_returns_clear_at_ardupilots_default_and_not_at_px4s(tmp_path):
+    assert way_home(FIG11, DEFAULT_RTL_ALT_M[Firmware.ARDUPILOT]) is None
+    assert "outside the bounds" in way_home(FIG11, DEFAULT_RTL_ALT_M[Firmware.PX4])
+    assert way_home(tall(tmp_path), DEFAULT_RTL_ALT_M[Firmware.PX4]) is None
+
+
+@pytest.mark.parametrize("fly", [False, True])
+def test_an_rtl_checked_at_ardupilots_default_is_not_uploaded_to_a_px4_vehicle(tmp_path, vehicle, fly):
+    runner, conn = vehicle(Firmware.PX4)
+    code, out, err = cli("plan", FIG11, "--end", "rtl", "--upload", conn, *(["--fly"] if fly else []))
+    line = one_line(err)
+    assert code == 2 and out == "", (code, out, err)
+    # names the link, the vehicle's firmware, its parameter and value, why, and what to do
+    assert line.startswith(f"error: {conn}: the vehicle is PX4 (its heartbeat)"), line
+    assert "RTL_ALT = 15 m" in line and "PX4's default RTL_RETURN_ALT = 60 m its route is not valid" in line, line
+    where = re.sub(r"^.*point \d+ ", "", way_home(FIG11, DEFAULT_RTL_ALT_M[Firmware.PX4]))  # the corner, the rule
+    assert where in line, (where, line)
+    assert "nothing was uploaded" in line and "--firmware px4" in line and "--rtl-alt" in line, line
+    assert runner.items_taken == 0 and not runner.vehicle.armed
+    assert holds(conn, tmp_path) == 0
+
+
+def test_a_range_that_px4s_climb_does_not_fit_is_refused_too(tmp_path, vehicle):
+    """The ceiling clears 60 m but the climb there and back down costs range the export never counted."""
+    need = {}
+    for fw in Firmware:
+        code, out, err = cli("plan", tall(tmp_path), "--end", "rtl", "--json", "--firmware", fw.value)
+        assert code == 0, err
+        need[fw] = json.loads(out)["mission"]["required_m"]
+    assert need[Firmware.ARDUPILOT] < need[Firmware.PX4]
+    scenario = tall(tmp_path, op_range_m=(need[Firmware.ARDUPILOT] + need[Firmware.PX4]) / 2)
+    runner, conn = vehicle(Firmware.PX4, scenario)
+    code, out, err = cli("plan", scenario, "--end", "rtl", "--upload", conn)
+    line = one_line(err)
+    assert code == 2 and out == "", (code, out, err)
+    assert f"RTL_RETURN_ALT = 60 m the mission needs {need[Firmware.PX4]:.0f} m of range" in line, line
+    assert "nothing was uploaded" in line and "--firmware px4" in line, line
+    assert runner.items_taken == 0 and holds(conn, tmp_path) == 0
+
+
+@pytest.mark.parametrize("given", ["option", "scenario"])
+def test_a_given_return_altitude_is_the_vehicles_on_either_firmware_and_uploads(tmp_path, vehicle, given):
+    scenario, extra = FIG11, ["--rtl-alt", "15"]
+    if given == "scenario":
+        scenario, extra = tmp_path / "fig11_rtl15.toml", []
+        scenario.write_text(FIG11.read_text().replace("[vehicle]\n", "[vehicle]\nrtl_alt_m = 15\n", 1))
+    _, conn = vehicle(Firmware.PX4)
+    code, out, err = cli("plan", scenario, "--end", "rtl", "--upload", conn, "--json", *extra)
+    assert code == 0, err
+    summary = json.loads(out)
+    up = summary["upload"]
+    assert up["firmware"] == "px4" and "rechecked" not in up, up
+    # ArduPilot's home item is not a PX4 item: one fewer, ending with the RTL
+    assert up["verified"]["mission"] == summary["mission"]["items"] - 1 == holds(conn, tmp_path)
+    back = json.loads((tmp_path / "back.plan").read_text())["mission"]["items"]
+    assert back[-1]["command"] == Cmd.NAV_RETURN_TO_LAUNCH
+
+
+@pytest.mark.parametrize("firmware, end", [(Firmware.ARDUPILOT, "rtl"), (Firmware.PX4, "land")])
+def test_a_matching_firmware_or_no_rtl_is_uploaded_as_before(tmp_path, vehicle, firmware, end):
+    _, conn = vehicle(firmware)
+    code, out, err = cli("plan", FIG11, "--end", end, "--upload", conn, "--json")
+    assert code == 0, err
+    up = json.loads(out)["upload"]
+    assert up["firmware"] == firmware.value and "rechecked" not in up, up
+    assert up["verified"]["mission"] == holds(conn, tmp_path) > 0
+
