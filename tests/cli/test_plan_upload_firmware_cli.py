@@ -151,3 +151,18 @@ def test_a_matching_firmware_or_no_rtl_is_uploaded_as_before(tmp_path, vehicle, 
     assert up["firmware"] == firmware.value and "rechecked" not in up, up
     assert up["verified"]["mission"] == holds(conn, tmp_path) > 0
 
+
+def test_a_px4_vehicle_whose_own_return_is_clear_gets_it_checked_then_flies_it(tmp_path, vehicle):
+    scenario = tall(tmp_path)
+    _, conn = vehicle(Firmware.PX4, scenario, speed=20.0)
+    code, out, err = cli("plan", scenario, "--end", "rtl", "--upload", conn, "--fly", "--json")
+    assert code == 0, err
+    summary = json.loads(out)
+    px4 = DEFAULT_RTL_ALT_M[Firmware.PX4]
+    assert summary["mission"]["rtl_alt_m"] == DEFAULT_RTL_ALT_M[Firmware.ARDUPILOT]  # what the files were checked at
+    r = summary["upload"]["rechecked"]
+    assert r["rtl_alt_m"] == px4 and r["length_m"] > summary["mission"]["length_m"], r
+    fly = summary["fly"]
+    # the track is filled in along the PX4 return, which the vehicle flew: within the margin of it
+    assert fly["landed"] and fly["validation"]["ok"] and fly["max_offset_m"] < 0.05, fly
+    assert fly["length_m"] == pytest.approx(r["length_m"], abs=1.0), (fly, r)

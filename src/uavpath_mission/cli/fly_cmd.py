@@ -85,8 +85,9 @@ def upload_and_fly(plan, scenario: Scenario, args: argparse.Namespace, stderr: T
                    time_limit_s: float, rtl_alt_m: float | None = None,
                    check=None) -> tuple[dict[str, Any], dict[str, Any]]:
     """``plan --upload CONN --fly``: upload and verify (``check``: as ``link_cmd.upload``), then fly
-    on the same link (for ``sim`` the same embedded mock, its return altitude ``rtl_alt_m``: the one
-    the export checked); (upload summary, fly summary), or LinkError."""
+    on the same link (for ``sim`` the same embedded mock); an RTL returns at ``rtl_alt_m``, the one
+    the export checked, or None: the default of the firmware the heartbeat names, which ``check``
+    checked for a vehicle of the other one; (upload summary, fly summary), or LinkError."""
     if args.connect.kind != "sim":
         return upload(plan, args, stderr, check), fly(args, stderr, scenario, time_limit_s, rtl_alt_m)
     # The mock stands where the mission takes off, as a vehicle would be put on the start pad.

@@ -142,11 +142,14 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitCode:
         # Only a validated path that became a checked mission gets here; upload() verifies it, and
         # `check` re-checks an RTL for a vehicle of the other firmware before anything is sent.
         check = VehicleCheck(scenario, result.path, args, args.connect.text)
+        # A return altitude not given is the vehicle's firmware default (None), which is the one
+        # `check` validated for the firmware the heartbeat names: fly's gap filling follows it.
+        given = args.rtl_alt is not None or v.rtl_alt_m is not None
         try:
             if args.fly:  # --fly: upload, verify, then fly on the same link (time limit: 2x the budget + 60 s)
                 summary["upload"], summary["fly"] = _fly().upload_and_fly(
                     export.plan, scenario, args, stderr, 2.0 * export.budget.flight_time_s + 60.0,
-                    rtl_alt_m=export.rtl_alt_m, check=check)
+                    rtl_alt_m=export.rtl_alt_m if given else None, check=check)
             else:
                 summary["upload"] = upload(export.plan, args, stderr, check)
         except LinkError as exc:
