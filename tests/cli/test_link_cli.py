@@ -14,6 +14,7 @@ import pytest
 from uavpath_mission.cli.main import main
 from uavpath_mission.geo.frames import Home
 from uavpath_mission.mission import qgc_plan
+from uavpath_mission.mission.convert import for_firmware
 from uavpath_mission.mission.items import Firmware, MissionItem, MissionPlan
 
 HOME = Home(-35.363261, 149.165230, 584.0)
@@ -216,6 +217,26 @@ def test_a_px4_download_carries_the_vehicles_home_into_plan_and_waypoints(tmp_pa
     assert len(rows) == 1 + 3 and rows[0][:4] == ["0", "1", "0", "16"]  # the home row, then the mission
     assert [float(v) for v in rows[0][8:11]] == pytest.approx(HOME_ROW, abs=1e-7)
     assert [r[3] for r in rows[1:]] == ["22", "16", "21"]
+
+
+@pytest.mark.parametrize("given", [None, "ardupilot"])
+def test_mavsdk_upload_makes_the_file_fit_for_the_vehicles_firmware_unless_told(tmp_path, mock_vehicle, given):
+    """``upload FILE --backend mavsdk``: an ArduPilot file reaches a PX4 vehicle without its home
+    item (PX4 would fly it as a waypoint), as on the pymavlink path; --firmware is the operator's word."""
+    pytest.importorskip("mavsdk")
+    path = tmp_path / "ap.plan"
+    path.write_text(qgc_plan.dumps(_plan()))
+    runner, conn = mock_vehicle(Firmware.PX4)
+    r = cli("upload", path, "--connect", conn, "--backend", "mavsdk", "--json", *(["--firmware", given] if given else []))
+    assert r.code == 0, r
+    summary = json.loads(r.out)
+    firmware = Firmware(given or "px4")
+    sent = for_firmware(_plan(), firmware).mission
+    stored = runner.vehicle.server.lists["mission"]
+    assert summary["firmware"] == firmware.value and summary["verified"] == {"mission": len(sent)}
+    assert [(it.seq, it.command, it.frame, it.x, it.y) for it in stored] == [
+        (it.seq, it.command, it.frame, it.x, it.y) for it in sent]
+    assert len(stored) == len(_plan().mission) - (0 if given else 1)
 
 
 @pytest.fixture

@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 
 from uavpath_mission.cli.main import main
+from uavpath_mission.mission import qgc_plan
+from uavpath_mission.mission.convert import for_firmware
 from uavpath_mission.mission.items import Cmd, Firmware
 from uavpath_mission.safety.validator import PathLimits, validate_path
 from uavpath_mission.scenario.load import load_scenario
@@ -63,6 +65,42 @@ def vehicle():
         r.stop()
 
 
+@pytest.fixture
+def generic_vehicle():
+    """MAVSDK acting as the autopilot (its heartbeat says GENERIC); (conn, lists it received)."""
+    pytest.importorskip("mavsdk")
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.mission_raw_server import MissionRawServer
+
+    from uavpath_mission.sim.ports import free_udp_port
+
+    port, received = free_udp_port(), []
+    ap = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
+    try:
+        ap.add_any_connection(f"udpin://127.0.0.1:{port}")
+        server = MissionRawServer(ap.server_component(0))
+        server.subscribe_incoming_mission(lambda result, plan, _: received.append(len(plan.mission_items)))
+        yield f"udpout:127.0.0.1:{port}", received
+    finally:
+        ap.destroy()
+
+
+def test_mavsdk_a_heartbeat_naming_neither_firmware_takes_an_explicit_firmware_never_the_default(generic_vehicle):
+    """Through MAVSDK a GENERIC autopilot is no firmware: plan's default --firmware is not the
+    operator's word on the vehicle (refused, exit 1, nothing sent); an explicit one is."""
+    conn, received = generic_vehicle
+    code, out, err = cli("plan", FIG11, "--upload", conn, "--backend", "mavsdk")
+    line = one_line(err)
+    assert code == 1 and line == (f"error: {conn}: the vehicle's heartbeat names neither ArduPilot nor PX4 (MAVSDK reads "
+                                  "it as GENERIC), so its firmware is not known and nothing was uploaded; say which it "
+                                  "runs with --firmware ardupilot|px4"), (code, err)
+    assert received == []
+    code, out, err = cli("plan", FIG11, "--upload", conn, "--backend", "mavsdk", "--firmware", "ardupilot", "--json")
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["upload"]["firmware"] == "ardupilot" and received == [summary["mission"]["items"]]
+
+
 def holds(conn: str, tmp_path: Path) -> int:
     """How many mission items the vehicle holds, downloaded back over the link."""
     code, out, err = cli("download", "--connect", conn, "-o", tmp_path / "back.plan", "--json")
@@ -90,10 +128,14 @@ def test_controls_fig11_returns_clear_at_ardupilots_default_and_not_at_px4s(tmp_
     assert way_home(tall(tmp_path), DEFAULT_RTL_ALT_M[Firmware.PX4]) is None
 
 
-@pytest.mark.parametrize("fly", [False, True])
-def test_an_rtl_checked_at_ardupilots_default_is_not_uploaded_to_a_px4_vehicle(tmp_path, vehicle, fly):
+@pytest.mark.parametrize("fly, backend", [(False, "pymavlink"), (True, "pymavlink"), (False, "mavsdk")],
+                         ids=["pymavlink", "pymavlink-fly", "mavsdk"])
+def test_an_rtl_checked_at_ardupilots_default_is_not_uploaded_to_a_px4_vehicle(tmp_path, vehicle, fly, backend):
+    if backend == "mavsdk":
+        pytest.importorskip("mavsdk")
     runner, conn = vehicle(Firmware.PX4)
-    code, out, err = cli("plan", FIG11, "--end", "rtl", "--upload", conn, *(["--fly"] if fly else []))
+    code, out, err = cli("plan", FIG11, "--end", "rtl", "--upload", conn, "--backend", backend,
+                         *(["--fly"] if fly else []))
     line = one_line(err)
     assert code == 2 and out == "", (code, out, err)
     # names the link, the vehicle's firmware, its parameter and value, why, and what to do
@@ -142,14 +184,26 @@ def test_a_given_return_altitude_is_the_vehicles_on_either_firmware_and_uploads(
     assert back[-1]["command"] == Cmd.NAV_RETURN_TO_LAUNCH
 
 
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
 @pytest.mark.parametrize("firmware, end", [(Firmware.ARDUPILOT, "rtl"), (Firmware.PX4, "land")])
-def test_a_matching_firmware_or_no_rtl_is_uploaded_as_before(tmp_path, vehicle, firmware, end):
-    _, conn = vehicle(firmware)
-    code, out, err = cli("plan", FIG11, "--end", end, "--upload", conn, "--json")
+def test_a_matching_firmware_or_no_rtl_is_uploaded_as_before(tmp_path, vehicle, firmware, end, backend):
+    """The export is ArduPilot's (the default --firmware): the vehicle stores it as it is, or, for
+    PX4, converted (no home item, which PX4 would fly as a waypoint), on either backend."""
+    if backend == "mavsdk":
+        pytest.importorskip("mavsdk")
+    runner, conn = vehicle(firmware)
+    code, out, err = cli("plan", FIG11, "--end", end, "--upload", conn, "--backend", backend, "--out", tmp_path,
+                         "--json")
     assert code == 0, err
     up = json.loads(out)["upload"]
     assert up["firmware"] == firmware.value and "rechecked" not in up, up
-    assert up["verified"]["mission"] == holds(conn, tmp_path) > 0
+    sent = for_firmware(qgc_plan.load(tmp_path / "fig11_spheres_3d.plan"), firmware).mission
+    stored = runner.vehicle.server.lists["mission"]
+    assert [(it.seq, it.command, it.frame, it.x, it.y) for it in stored] == [
+        (it.seq, it.command, it.frame, it.x, it.y) for it in sent]
+    assert [it.z for it in stored] == pytest.approx([it.z for it in sent], abs=1e-3)
+    assert (stored[0].command == Cmd.NAV_TAKEOFF) is (firmware is Firmware.PX4)  # ArduPilot's item 0 is home
+    assert up["verified"]["mission"] == len(sent) == holds(conn, tmp_path) > 0
 
 
 def test_a_px4_vehicle_whose_own_return_is_clear_gets_it_checked_then_flies_it(tmp_path, vehicle):

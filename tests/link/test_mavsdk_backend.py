@@ -8,7 +8,7 @@ from dataclasses import astuple, fields, replace
 import numpy as np
 import pytest
 
-from uavpath_mission.errors import LinkError
+from uavpath_mission.errors import InputError, LinkError
 from uavpath_mission.geo.frames import Home
 from uavpath_mission.link.connections import parse_connection
 from uavpath_mission.link.mavsdk_link import (
@@ -126,8 +126,9 @@ def test_upload_verify_download_clear(vehicle, built, firmware):
         assert sent.mission[0].command == Cmd.NAV_WAYPOINT and sent.mission[0].frame == Frame.GLOBAL  # home item
     before = len(vehicle.received)
 
-    counts = upload_plan_mavsdk(conn, plan, firmware=firmware, timeout_s=TIMEOUT_S, name="test")
-    assert counts == {"mission": len(sent.mission), "fence": len(sent.fence), "rally": 1}
+    report = upload_plan_mavsdk(conn, plan, firmware=firmware, timeout_s=TIMEOUT_S, name="test")
+    assert report.firmware is firmware  # given: the operator's word, over MAVSDK's GENERIC heartbeat
+    assert report.counts == {"mission": len(sent.mission), "fence": len(sent.fence), "rally": 1}
 
     got = vehicle.wait_received(before + 3)[before:]
     assert [r for r, _ in got] == ["SUCCESS"] * 3
@@ -179,7 +180,7 @@ def test_download_reads_the_vehicles_home_through_telemetry(mock, firmware, with
     runner, conn = mock(firmware)
     if with_mission:
         plan = replace(sample_plan(firmware), fence=(), rally=())
-        assert upload_plan_mavsdk(conn, plan, firmware=firmware, timeout_s=TIMEOUT_S, name="test")["mission"] > 0
+        assert upload_plan_mavsdk(conn, plan, firmware=firmware, timeout_s=TIMEOUT_S, name="test").counts["mission"] > 0
     lists, home = download_plan_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, name="test")
     assert bool(lists["mission"]) == with_mission
     if firmware is Firmware.ARDUPILOT and with_mission:
@@ -190,6 +191,61 @@ def test_download_reads_the_vehicles_home_through_telemetry(mock, firmware, with
     assert home is not None and (home.lat_e7, home.lon_e7, home.alt_mm) == (
         expected.lat_e7, expected.lon_e7, expected.alt_mm)
     assert (home.lat_deg, home.lon_deg, home.alt_amsl_m) == pytest.approx((HOME.lat_deg, HOME.lon_deg, HOME.alt_amsl_m))
+
+
+@pytest.mark.parametrize("built, firmware", [(Firmware.ARDUPILOT, Firmware.PX4), (Firmware.PX4, Firmware.ARDUPILOT),
+                                             (Firmware.ARDUPILOT, Firmware.ARDUPILOT), (Firmware.PX4, Firmware.PX4)],
+                         ids=["ap-to-px4", "px4-to-ap", "ap", "px4"])
+def test_upload_learns_the_vehicles_firmware_and_converts_for_it(mock, built, firmware):
+    """No firmware given: the mock's heartbeat decides, and the vehicle stores the plan converted for
+    it (an ArduPilot plan's home item is no PX4 item: PX4 would fly it as a waypoint); a matching one
+    goes as it is. The check sees exactly what is then sent."""
+    runner, conn = mock(firmware)
+    plan = sample_plan(built)
+    seen = []
+    report = upload_plan_mavsdk(conn, plan, timeout_s=TIMEOUT_S, name="test", check=seen.append)
+    sent = for_firmware(plan, firmware)
+    assert report.firmware is firmware and [p.firmware for p in seen] == [firmware]
+    assert {n: keys(getattr(seen[0], n)) for n in ("mission", "fence", "rally")} == {
+        n: keys(getattr(sent, n)) for n in ("mission", "fence", "rally")}
+    stored = runner.vehicle.server.lists
+    assert {n: keys(stored[n]) for n in ("mission", "fence", "rally")} == {
+        "mission": keys(sent.mission), "fence": keys(sent.fence), "rally": keys(sent.rally)}
+    home_first = stored["mission"][0].frame == Frame.GLOBAL and stored["mission"][0].command == Cmd.NAV_WAYPOINT
+    assert home_first is (firmware is Firmware.ARDUPILOT)
+    assert len(stored["mission"]) == len(plan.mission) + {(Firmware.ARDUPILOT, Firmware.PX4): -1,
+                                                          (Firmware.PX4, Firmware.ARDUPILOT): 1}.get((built, firmware), 0)
+    assert report.counts == {"mission": len(sent.mission), "fence": len(sent.fence), "rally": 1}
+
+
+def test_a_check_that_refuses_leaves_the_vehicle_untouched(mock):
+    runner, conn = mock(Firmware.PX4)
+
+    def refuse(plan):
+        raise InputError(f"refused a {plan.firmware.value} plan")
+    with pytest.raises(InputError, match="^refused a px4 plan$"):
+        upload_plan_mavsdk(conn, sample_plan(Firmware.ARDUPILOT), timeout_s=TIMEOUT_S, name="test", check=refuse)
+    assert runner.items_taken == 0 and all(not items for items in runner.vehicle.server.lists.values())
+
+
+def test_a_heartbeat_naming_neither_firmware_is_refused_unless_one_is_given(vehicle):
+    """MAVSDK's own autopilot server says GENERIC: with no firmware and no fallback nothing is sent,
+    at once; a fallback (plan's explicit --firmware) is used then."""
+    conn = parse_connection(f"udpout:127.0.0.1:{vehicle.port}")
+    plan = replace(sample_plan(Firmware.PX4), fence=(), rally=())
+    before = len(vehicle.received)
+    started = time.monotonic()
+    with pytest.raises(LinkError) as err:
+        upload_plan_mavsdk(conn, plan, timeout_s=TIMEOUT_S, name="test")
+    assert str(err.value) == ("test: the vehicle's heartbeat names neither ArduPilot nor PX4 (MAVSDK reads it as "
+                              "GENERIC), so its firmware is not known and nothing was uploaded; say which it runs "
+                              "with --firmware ardupilot|px4")
+    assert time.monotonic() - started < 2.5  # the first heartbeat (1 Hz), no wait after it
+    assert len(vehicle.wait_received(before + 1, timeout_s=0.5)) == before
+    report = upload_plan_mavsdk(conn, plan, fallback=Firmware.ARDUPILOT, timeout_s=TIMEOUT_S, name="test")
+    assert report.firmware is Firmware.ARDUPILOT and report.counts == {"mission": len(plan.mission) + 1}
+    assert [keys(items) for _, items in vehicle.wait_received(before + 1)[before:]] == [
+        keys(for_firmware(plan, Firmware.ARDUPILOT).mission)]
 
 
 def test_listening_side_works_too():
@@ -204,7 +260,7 @@ def test_listening_side_works_too():
         server = MissionRawServer(ap.server_component(0))  # kept: a dropped plugin is destroyed
         conn = parse_connection(f"udpin:127.0.0.1:{port}")
         plan = replace(sample_plan(Firmware.PX4), fence=(), rally=())
-        assert upload_plan_mavsdk(conn, plan, firmware=Firmware.PX4, timeout_s=TIMEOUT_S) == {
+        assert upload_plan_mavsdk(conn, plan, firmware=Firmware.PX4, timeout_s=TIMEOUT_S).counts == {
             "mission": len(plan.mission)}
         assert server is not None
     finally:

@@ -33,10 +33,20 @@ from ..scenario.model import Scenario
 from .args import rtl_altitude
 
 
+class _Given(argparse.Action):
+    """Stores the value and sets ``firmware_given``: an explicit ``--firmware`` is the operator's
+    word on the vehicle, its default is not (``link_cmd.upload``, MAVSDK backend)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        setattr(namespace, self.dest, values)
+        namespace.firmware_given = True
+
+
 def add_export_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("mission export (with --out)")
-    g.add_argument("--firmware", choices=[f.value for f in Firmware], default="ardupilot",
+    g.add_argument("--firmware", choices=[f.value for f in Firmware], default="ardupilot", action=_Given,
                    help="firmware flavour of the items (default ardupilot)")
+    p.set_defaults(firmware_given=False)
     g.add_argument("--frame", choices=list(FRAMES), default="relative",
                    help="altitude frame: above home, AMSL, or above terrain (ArduPilot only)")
     g.add_argument("--end", choices=ENDINGS, default="land", help="how the mission ends (default land)")

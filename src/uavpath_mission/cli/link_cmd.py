@@ -127,10 +127,14 @@ def upload(plan: MissionPlan, args: argparse.Namespace, stderr: TextIO,
 
         if args.signing_key is not None:
             raise InputError("--signing-key works with --backend pymavlink only")
-        firmware = Firmware(args.link_firmware) if args.link_firmware else plan.firmware
-        counts = upload_plan_mavsdk(conn, plan, firmware=firmware, timeout_s=args.timeout * (args.retries + 1),
-                                    name=conn.text)
-        return {"connection": conn.text, "backend": "mavsdk", "firmware": firmware.value, "verified": counts}
+        # As the pymavlink path: `upload --firmware` decides; else the vehicle's heartbeat; else, for
+        # one that names neither, `plan --firmware` only when it was given (its default is no word on
+        # the vehicle), or the upload is refused.
+        report = upload_plan_mavsdk(conn, plan, firmware=Firmware(args.link_firmware) if args.link_firmware else None,
+                                    fallback=plan.firmware if getattr(args, "firmware_given", False) else None,
+                                    timeout_s=args.timeout * (args.retries + 1), name=conn.text, check=check)
+        return {"connection": conn.text, "backend": "mavsdk", "firmware": report.firmware.value,
+                "verified": report.counts}
     from ..link.operations import upload_plan
     from ..link.pymavlink_transport import PymavlinkTransport
 

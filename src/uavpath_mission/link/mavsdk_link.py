@@ -20,6 +20,13 @@ What mavsdk 4.1.0 can do, checked against its own ``MissionRawServer`` on 127.0.
 MAVSDK runs each transfer with its own timeouts and retries (a few seconds); ``timeout_s`` bounds
 the wait for the vehicle's heartbeat and for the rally clear's ACK.
 
+An upload learns the vehicle's firmware as ``link.operations`` does, from the autopilot its heartbeat
+names: MAVSDK's ``System.autopilot_type()``, which mavsdk 4.1.0 sets from the first autopilot
+heartbeat (PX4 for 12, ARDUPILOT for 3, GENERIC for any other value, UNKNOWN only before one was
+read). The plan is then converted for it (``for_firmware``), checked for the wire and by the
+caller's ``check``, and only then sent. A firmware given by the caller is used as it is (the
+operator's word); a heartbeat that names neither is refused unless the caller gave a fallback.
+
 A download reads the vehicle's home when the mission does not hold it (the rule of
 ``operations.needs_home``): the ``telemetry`` plugin's home, which MAVSDK fills from HOME_POSITION
 only, asked for by MAVSDK itself (REQUEST_MESSAGE 242, four tries 0.5 s apart, queued behind its
@@ -36,16 +43,16 @@ import json
 import math
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from ..errors import LinkError
 from ..mission.convert import for_firmware
 from ..mission.items import Firmware, MissionItem, MissionPlan
 from .connections import Connection, to_mavsdk_url
 from .messages import Address, HomePosition
-from .operations import LISTS, compare, needs_home
+from .operations import LISTS, check_wire, compare, needs_home
 
 _UPLOAD = {"mission": "upload_mission", "fence": "upload_geofence", "rally": "upload_rally_points"}
 _DOWNLOAD = {"mission": "download_mission", "fence": "download_geofence", "rally": "download_rallypoints"}
@@ -56,6 +63,10 @@ MAV_MISSION_ACCEPTED = 0
 # unanswered), the last 2.5 s after; 3 s covers that and a round trip. MAVSDK's timings do not
 # follow --timeout, so neither does this.
 MAVSDK_HOME_WAIT_S = 3.0
+# MAVSDK knows the autopilot once it has read an autopilot heartbeat, which first_autopilot() waited
+# for (seen at once with mavsdk 4.1.0); should it still say UNKNOWN, two more 1 Hz heartbeats are
+# waited for, no longer.
+MAVSDK_AUTOPILOT_WAIT_S = 2.0
 
 
 def to_mavsdk(item: MissionItem):
@@ -119,16 +130,63 @@ def _download(mission_raw, list_name: str, name: str) -> tuple[MissionItem, ...]
         raise LinkError(f"{name}: {list_name} download through MAVSDK failed: {_result(e)}") from e
 
 
-def upload_plan_mavsdk(conn: Connection, plan: MissionPlan, *, firmware: Firmware, timeout_s: float,
-                       name: str = "the link") -> dict[str, int]:
-    """Upload every non-empty list of ``plan`` (made fit for ``firmware``), download each back and
-    compare (``operations.compare``); returns list name -> items uploaded and verified."""
+@dataclass(frozen=True)
+class MavsdkUploadReport:
+    firmware: Firmware  # the flavour the lists were made fit for and verified as
+    counts: dict[str, int]  # list name -> items uploaded and verified
+
+
+def _autopilot(system, wait_s: float):
+    """MAVSDK's reading of the vehicle's heartbeat, waiting up to ``wait_s`` while it is UNKNOWN."""
+    from mavsdk import Autopilot
+
+    end_s = time.monotonic() + wait_s
+    autopilot = system.autopilot_type()
+    while autopilot == Autopilot.UNKNOWN and time.monotonic() < end_s:
+        time.sleep(0.05)
+        autopilot = system.autopilot_type()
+    return autopilot
+
+
+def vehicle_firmware(system, *, firmware: Firmware | None, fallback: Firmware | None, wait_s: float,
+                     name: str) -> Firmware:
+    """``firmware`` when given (the operator's word), else the one the vehicle's heartbeat names (as
+    MAVSDK read it), else ``fallback``; LinkError naming the link when there is none of them."""
+    from mavsdk import Autopilot
+
+    if firmware is not None:
+        return firmware
+    autopilot = _autopilot(system, wait_s)
+    if autopilot == Autopilot.ARDUPILOT:
+        return Firmware.ARDUPILOT
+    if autopilot == Autopilot.PX4:
+        return Firmware.PX4
+    if fallback is not None:
+        return fallback
+    heard = ("names neither ArduPilot nor PX4 (MAVSDK reads it as GENERIC)" if autopilot == Autopilot.GENERIC
+             else f"did not tell MAVSDK its autopilot within {wait_s:g} s")
+    raise LinkError(f"{name}: the vehicle's heartbeat {heard}, so its firmware is not known and nothing was "
+                    "uploaded; say which it runs with --firmware ardupilot|px4")
+
+
+def upload_plan_mavsdk(conn: Connection, plan: MissionPlan, *, firmware: Firmware | None = None,
+                       fallback: Firmware | None = None, timeout_s: float,
+                       autopilot_wait_s: float = MAVSDK_AUTOPILOT_WAIT_S, name: str = "the link",
+                       check: Callable[[MissionPlan], None] | None = None) -> MavsdkUploadReport:
+    """Upload every non-empty list of ``plan``, made fit for the vehicle's firmware (``firmware``,
+    else its heartbeat's, else ``fallback``: ``vehicle_firmware``), download each back and compare
+    (``operations.compare``). ``check`` is called with the plan as it will be sent before anything
+    is sent, and refuses it by raising (as ``operations.upload_plan``'s)."""
     from mavsdk import MavsdkError
     from mavsdk.plugins.mission_raw import MissionRaw
 
-    plan = for_firmware(plan, firmware, name)
     counts: dict[str, int] = {}
     with _vehicle(conn, timeout_s, name) as system:
+        firmware = vehicle_firmware(system, firmware=firmware, fallback=fallback, wait_s=autopilot_wait_s, name=name)
+        plan = for_firmware(plan, firmware, name)
+        check_wire(plan, name)
+        if check is not None:
+            check(plan)
         mission_raw = MissionRaw(system)
         for list_name, mission_type in LISTS:
             items = tuple(replace(it, mission_type=mission_type) for it in getattr(plan, list_name))
@@ -145,7 +203,7 @@ def upload_plan_mavsdk(conn: Connection, plan: MissionPlan, *, firmware: Firmwar
             if problem:
                 raise LinkError(f"{name}: {list_name} uploaded through MAVSDK but not verified: {problem}")
             counts[list_name] = len(items)
-    return counts
+    return MavsdkUploadReport(firmware, counts)
 
 
 class _HomeWatch:
