@@ -13,7 +13,7 @@ import pytest
 
 from uavpath_mission.cli.main import main
 from uavpath_mission.geo.frames import Home
-from uavpath_mission.mission import qgc_plan
+from uavpath_mission.mission import qgc_plan, wpl
 from uavpath_mission.mission.convert import for_firmware
 from uavpath_mission.mission.items import Firmware, MissionItem, MissionPlan
 
@@ -237,6 +237,54 @@ def test_mavsdk_upload_makes_the_file_fit_for_the_vehicles_firmware_unless_told(
     assert [(it.seq, it.command, it.frame, it.x, it.y) for it in stored] == [
         (it.seq, it.command, it.frame, it.x, it.y) for it in sent]
     assert len(stored) == len(_plan().mission) - (0 if given else 1)
+
+
+
+@pytest.mark.parametrize("suffix", [".plan", ".waypoints"])
+@pytest.mark.parametrize("firmware", [Firmware.ARDUPILOT, Firmware.PX4])
+def test_a_mavsdk_download_learns_the_firmware_and_writes_what_pymavlink_writes(tmp_path, mock_vehicle, firmware,
+                                                                                suffix):
+    """No --firmware: through MAVSDK too the heartbeat decides, so ArduPilot's item 0 is read as its
+    home, not kept as a waypoint at the home; the file is the pymavlink download's, byte for byte."""
+    pytest.importorskip("mavsdk")
+    path = tmp_path / "ap.plan"
+    path.write_text(qgc_plan.dumps(_plan()))
+    _, conn = mock_vehicle(firmware)
+    assert cli("upload", path, "--connect", conn).code == 0
+    files = {}
+    for backend in ("pymavlink", "mavsdk"):
+        files[backend] = tmp_path / f"{backend}{suffix}"
+        r = cli("download", "--connect", conn, "--backend", backend, "-o", files[backend], "--json")
+        assert r.code == 0 and json.loads(r.out)["firmware"] == firmware.value, r
+    assert files["mavsdk"].read_text() == files["pymavlink"].read_text()
+    back = qgc_plan.load(files["mavsdk"]) if suffix == ".plan" else wpl.load(files["mavsdk"], firmware)
+    assert back.firmware is firmware and back.home_known
+    assert (back.home.lat_deg, back.home.lon_deg, back.home.alt_amsl_m) == pytest.approx(
+        (HOME.lat_deg, HOME.lon_deg, HOME.alt_amsl_m), abs=1e-7)
+    flown = [it for it in back.mission if back.firmware is not Firmware.ARDUPILOT or it.seq != 0]
+    assert [(it.command, it.x, it.y, it.z) for it in flown] == [(it.command, it.x, it.y, it.z) for it in _plan().mission[1:]]
+
+
+def test_a_mavsdk_download_of_a_generic_vehicle_needs_its_firmware_given(tmp_path, generic_vehicle):
+    """MAVSDK's own autopilot server says GENERIC: refused (exit 1, one line, no file) without
+    --firmware; with it, the firmware given decides what item 0 is."""
+    conn, _ = generic_vehicle
+    path = tmp_path / "ap.plan"
+    path.write_text(qgc_plan.dumps(_plan()))
+    assert cli("upload", path, "--connect", conn, "--backend", "mavsdk", "--firmware", "ardupilot").code == 0
+    target = tmp_path / "back.plan"
+    r = cli("download", "--connect", conn, "--backend", "mavsdk", "-o", target)
+    assert r.code == 1 and r.out == "" and not target.exists(), r
+    assert one_line(r.err) == (f"error: {conn}: the vehicle's heartbeat names neither ArduPilot nor PX4 (MAVSDK reads "
+                               "it as GENERIC), so its firmware is not known and nothing was downloaded; say which it "
+                               "runs with --firmware ardupilot|px4")
+    r = cli("download", "--connect", conn, "--backend", "mavsdk", "--firmware", "ardupilot", "-o", target, "--json")
+    assert r.code == 0 and json.loads(r.out)["firmware"] == "ardupilot", r
+    back = qgc_plan.load(target)
+    assert back.home_known and (back.home.lat_deg, back.home.lon_deg) == pytest.approx((HOME.lat_deg, HOME.lon_deg))
+    assert [(it.command, it.x, it.y) for it in back.mission[1:]] == [(it.command, it.x, it.y) for it in _plan().mission[1:]]
+
+
 
 
 @pytest.fixture

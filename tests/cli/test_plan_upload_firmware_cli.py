@@ -65,26 +65,6 @@ def vehicle():
         r.stop()
 
 
-@pytest.fixture
-def generic_vehicle():
-    """MAVSDK acting as the autopilot (its heartbeat says GENERIC); (conn, lists it received)."""
-    pytest.importorskip("mavsdk")
-    from mavsdk import ComponentType, Configuration, Mavsdk
-    from mavsdk.plugins.mission_raw_server import MissionRawServer
-
-    from uavpath_mission.sim.ports import free_udp_port
-
-    port, received = free_udp_port(), []
-    ap = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
-    try:
-        ap.add_any_connection(f"udpin://127.0.0.1:{port}")
-        server = MissionRawServer(ap.server_component(0))
-        server.subscribe_incoming_mission(lambda result, plan, _: received.append(len(plan.mission_items)))
-        yield f"udpout:127.0.0.1:{port}", received
-    finally:
-        ap.destroy()
-
-
 def test_mavsdk_a_heartbeat_naming_neither_firmware_takes_an_explicit_firmware_never_the_default(generic_vehicle):
     """Through MAVSDK a GENERIC autopilot is no firmware: plan's default --firmware is not the
     operator's word on the vehicle (refused, exit 1, nothing sent); an explicit one is."""

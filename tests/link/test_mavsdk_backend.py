@@ -135,15 +135,17 @@ def test_upload_verify_download_clear(vehicle, built, firmware):
     assert [keys(items) for _, items in got] == [keys(sent.mission), keys(sent.fence), keys(sent.rally)]
 
     # MAVSDK's server sends no HOME_POSITION (test_a_home_never_sent_stays_unknown): no need to wait for one
-    back, home = download_plan_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, home_wait_s=0.1, name="test")
+    got_firmware, back, home = download_plan_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, home_wait_s=0.1,
+                                                    name="test")
+    assert got_firmware is firmware  # given: the operator's word, over MAVSDK's GENERIC heartbeat
     assert {n: keys(items) for n, items in back.items()} == {
         "mission": keys(sent.mission), "fence": keys(sent.fence), "rally": keys(sent.rally)}
     assert math.isnan(back["mission"][1 if firmware is Firmware.ARDUPILOT else 0].param4)  # take-off yaw unset
     assert home is None
 
     clear_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, name="test")
-    assert download_plan_mavsdk(conn, timeout_s=TIMEOUT_S, home_wait_s=0.1, name="test") == (
-        {"mission": (), "fence": (), "rally": ()}, None)
+    assert download_plan_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, home_wait_s=0.1, name="test") == (
+        firmware, {"mission": (), "fence": (), "rally": ()}, None)
 
 
 def test_a_home_never_sent_stays_unknown_and_is_waited_for_a_bounded_time(vehicle):
@@ -151,9 +153,24 @@ def test_a_home_never_sent_stays_unknown_and_is_waited_for_a_bounded_time(vehicl
     (never a made-up one), after at most the bounded wait beside the transfers."""
     conn = parse_connection(f"udpout:127.0.0.1:{vehicle.port}")
     started = time.monotonic()
-    lists, home = download_plan_mavsdk(conn, firmware=Firmware.PX4, timeout_s=TIMEOUT_S, name="test")
+    _, lists, home = download_plan_mavsdk(conn, firmware=Firmware.PX4, timeout_s=TIMEOUT_S, name="test")
     assert home is None and set(lists) == {"mission", "fence", "rally"}
     assert time.monotonic() - started < 2.5 + MAVSDK_HOME_WAIT_S  # the first heartbeat (1 Hz), then the wait
+
+
+
+def test_a_generic_vehicle_is_downloaded_only_with_a_firmware_given(vehicle):
+    """MAVSDK's own autopilot server says GENERIC: which firmware it runs decides whether mission item
+    0 is a home, so without --firmware nothing is read (one line naming the link and what to do)."""
+    conn = parse_connection(f"udpout:127.0.0.1:{vehicle.port}")
+    with pytest.raises(LinkError) as err:
+        download_plan_mavsdk(conn, timeout_s=TIMEOUT_S, home_wait_s=0.1, name="test")
+    assert str(err.value) == ("test: the vehicle's heartbeat names neither ArduPilot nor PX4 (MAVSDK reads it as "
+                              "GENERIC), so its firmware is not known and nothing was downloaded; say which it runs "
+                              "with --firmware ardupilot|px4")
+    learned, lists, _ = download_plan_mavsdk(conn, firmware=Firmware.ARDUPILOT, timeout_s=TIMEOUT_S, home_wait_s=0.1,
+                                             name="test")
+    assert learned is Firmware.ARDUPILOT and set(lists) == {"mission", "fence", "rally"}
 
 
 @pytest.fixture
@@ -175,14 +192,15 @@ def mock():
                                                     (Firmware.ARDUPILOT, False), (Firmware.ARDUPILOT, True)],
                          ids=["px4", "px4-empty", "ardupilot-empty", "ardupilot"])
 def test_download_reads_the_vehicles_home_through_telemetry(mock, firmware, with_mission):
-    """PX4 keeps home out of its mission and an empty ArduPilot has no item 0: the home is the mock's
-    HOME_POSITION, exactly. An ArduPilot mission's item 0 is its home, so there it is not read."""
+    """No firmware given: the mock's heartbeat names it. PX4 keeps home out of its mission and an empty
+    ArduPilot has no item 0: the home is the mock's HOME_POSITION, exactly. An ArduPilot mission's
+    item 0 is its home, so there it is not read."""
     runner, conn = mock(firmware)
     if with_mission:
         plan = replace(sample_plan(firmware), fence=(), rally=())
         assert upload_plan_mavsdk(conn, plan, firmware=firmware, timeout_s=TIMEOUT_S, name="test").counts["mission"] > 0
-    lists, home = download_plan_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, name="test")
-    assert bool(lists["mission"]) == with_mission
+    learned, lists, home = download_plan_mavsdk(conn, timeout_s=TIMEOUT_S, name="test")
+    assert learned is firmware and bool(lists["mission"]) == with_mission
     if firmware is Firmware.ARDUPILOT and with_mission:
         assert home is None and (lists["mission"][0].lat_deg, lists["mission"][0].lon_deg) == pytest.approx(
             (HOME.lat_deg, HOME.lon_deg), abs=1e-7)

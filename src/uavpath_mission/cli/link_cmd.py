@@ -196,9 +196,11 @@ def run_download(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> Ex
     if args.backend == "mavsdk":
         from ..link.mavsdk_link import download_plan_mavsdk
 
-        firmware = Firmware(args.link_firmware or "px4")
-        lists, home_position = download_plan_mavsdk(conn, firmware=firmware,
-                                                    timeout_s=args.timeout * (args.retries + 1), name=conn.text)
+        # As the pymavlink path: --firmware decides, else the vehicle's heartbeat (one naming neither
+        # is refused); the firmware decides whether mission item 0 is the home (_plan_of).
+        firmware, lists, home_position = download_plan_mavsdk(
+            conn, firmware=Firmware(args.link_firmware) if args.link_firmware else None,
+            timeout_s=args.timeout * (args.retries + 1), name=conn.text)
     else:
         from ..link.operations import download_plan
         from ..link.pymavlink_transport import PymavlinkTransport

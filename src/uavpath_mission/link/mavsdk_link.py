@@ -26,6 +26,8 @@ heartbeat (PX4 for 12, ARDUPILOT for 3, GENERIC for any other value, UNKNOWN onl
 read). The plan is then converted for it (``for_firmware``), checked for the wire and by the
 caller's ``check``, and only then sent. A firmware given by the caller is used as it is (the
 operator's word); a heartbeat that names neither is refused unless the caller gave a fallback.
+A download learns it the same way, with no fallback (the firmware decides whether mission item 0
+is the home).
 
 A download reads the vehicle's home when the mission does not hold it (the rule of
 ``operations.needs_home``): the ``telemetry`` plugin's home, which MAVSDK fills from HOME_POSITION
@@ -148,25 +150,34 @@ def _autopilot(system, wait_s: float):
     return autopilot
 
 
-def vehicle_firmware(system, *, firmware: Firmware | None, fallback: Firmware | None, wait_s: float,
-                     name: str) -> Firmware:
-    """``firmware`` when given (the operator's word), else the one the vehicle's heartbeat names (as
-    MAVSDK read it), else ``fallback``; LinkError naming the link when there is none of them."""
+def heartbeat_firmware(system, wait_s: float) -> tuple[Firmware | None, str]:
+    """The firmware the vehicle's heartbeat names as MAVSDK read it (waiting up to ``wait_s`` while
+    MAVSDK says UNKNOWN), or None with what was heard instead, for a message."""
     from mavsdk import Autopilot
 
-    if firmware is not None:
-        return firmware
     autopilot = _autopilot(system, wait_s)
     if autopilot == Autopilot.ARDUPILOT:
-        return Firmware.ARDUPILOT
+        return Firmware.ARDUPILOT, "ArduPilot"
     if autopilot == Autopilot.PX4:
-        return Firmware.PX4
+        return Firmware.PX4, "PX4"
+    return None, ("names neither ArduPilot nor PX4 (MAVSDK reads it as GENERIC)" if autopilot == Autopilot.GENERIC
+                  else f"did not tell MAVSDK its autopilot within {wait_s:g} s")
+
+
+def vehicle_firmware(system, *, firmware: Firmware | None, fallback: Firmware | None, wait_s: float,
+                     name: str, nothing: str = "nothing was uploaded") -> Firmware:
+    """``firmware`` when given (the operator's word), else the one the vehicle's heartbeat names (as
+    MAVSDK read it), else ``fallback``; LinkError naming the link, and saying ``nothing`` was done,
+    when there is none of them."""
+    if firmware is not None:
+        return firmware
+    learned, heard = heartbeat_firmware(system, wait_s)
+    if learned is not None:
+        return learned
     if fallback is not None:
         return fallback
-    heard = ("names neither ArduPilot nor PX4 (MAVSDK reads it as GENERIC)" if autopilot == Autopilot.GENERIC
-             else f"did not tell MAVSDK its autopilot within {wait_s:g} s")
-    raise LinkError(f"{name}: the vehicle's heartbeat {heard}, so its firmware is not known and nothing was "
-                    "uploaded; say which it runs with --firmware ardupilot|px4")
+    raise LinkError(f"{name}: the vehicle's heartbeat {heard}, so its firmware is not known and {nothing}; "
+                    "say which it runs with --firmware ardupilot|px4")
 
 
 def upload_plan_mavsdk(conn: Connection, plan: MissionPlan, *, firmware: Firmware | None = None,
@@ -245,17 +256,19 @@ class _HomeWatch:
 
 
 def download_plan_mavsdk(conn: Connection, *, firmware: Firmware | None = None, timeout_s: float,
-                         home_wait_s: float = MAVSDK_HOME_WAIT_S, name: str = "the link"
-                         ) -> tuple[dict[str, tuple[MissionItem, ...]], HomePosition | None]:
-    """Mission, fence and rally as the vehicle holds them (ArduPilot's home item comes back as seq 0
-    of the mission, as it is stored), and the vehicle's home when the mission does not hold it, or
-    None (not asked for, or not sent within ``home_wait_s``). ``firmware`` None: MAVSDK's guess."""
-    from mavsdk import Autopilot
+                         home_wait_s: float = MAVSDK_HOME_WAIT_S, autopilot_wait_s: float = MAVSDK_AUTOPILOT_WAIT_S,
+                         name: str = "the link"
+                         ) -> tuple[Firmware, dict[str, tuple[MissionItem, ...]], HomePosition | None]:
+    """The vehicle's firmware, its mission, fence and rally as it holds them (ArduPilot's home item
+    comes back as seq 0 of the mission, as it is stored), and its home when the mission does not hold
+    it, or None (not asked for, or not sent within ``home_wait_s``); as ``operations.download_plan``.
+    The firmware is ``firmware`` when given, else the heartbeat's (``vehicle_firmware``); a heartbeat
+    naming neither is refused before anything is read, as the firmware decides what item 0 is."""
     from mavsdk.plugins.mission_raw import MissionRaw
 
     with _vehicle(conn, timeout_s, name) as system:
-        if firmware is None:
-            firmware = Firmware.ARDUPILOT if system.autopilot_type() == Autopilot.ARDUPILOT else Firmware.PX4
+        firmware = vehicle_firmware(system, firmware=firmware, fallback=None, wait_s=autopilot_wait_s, name=name,
+                                    nothing="nothing was downloaded")
         mission_raw = MissionRaw(system)
         lists: dict[str, tuple[MissionItem, ...]] = {}
         watch = None
@@ -263,7 +276,7 @@ def download_plan_mavsdk(conn: Connection, *, firmware: Firmware | None = None, 
             if watch is None and needs_home(firmware, lists):
                 watch = _HomeWatch(system)
             lists[list_name] = _download(mission_raw, list_name, name)
-        return lists, (watch.wait(home_wait_s) if watch is not None else None)
+        return firmware, lists, (watch.wait(home_wait_s) if watch is not None else None)
 
 
 def _clear_rally(system, timeout_s: float, name: str) -> None:
