@@ -285,6 +285,32 @@ def test_a_mavsdk_download_of_a_generic_vehicle_needs_its_firmware_given(tmp_pat
     assert [(it.command, it.x, it.y) for it in back.mission[1:]] == [(it.command, it.x, it.y) for it in _plan().mission[1:]]
 
 
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
+def test_clear_reports_the_firmware_it_checked_for(tmp_path, mock_vehicle, backend):
+    """ArduPilot keeps its home item after a clear; the check excuses it because the heartbeat said
+    ArduPilot, and the report says so."""
+    if backend == "mavsdk":
+        pytest.importorskip("mavsdk")
+    path = tmp_path / "ap.plan"
+    path.write_text(qgc_plan.dumps(_plan()))
+    runner, conn = mock_vehicle(Firmware.ARDUPILOT)
+    assert cli("upload", path, "--connect", conn).code == 0
+    r = cli("clear", "--connect", conn, "--backend", backend, "--json")
+    assert r.code == 0 and json.loads(r.out) == {"connection": conn, "cleared": True, "firmware": "ardupilot"}, r
+    assert len(runner.vehicle.server.lists["mission"]) <= 1  # at most the home item
+
+
+def test_a_mavsdk_clear_of_a_generic_vehicle_claims_no_firmware(tmp_path, generic_vehicle):
+    """Clearing needs no firmware: a GENERIC vehicle is cleared and checked with no item excused, and
+    the report claims no firmware for it; --firmware is the operator's word."""
+    conn, _ = generic_vehicle
+    path = tmp_path / "ap.plan"
+    path.write_text(qgc_plan.dumps(_plan()))
+    assert cli("upload", path, "--connect", conn, "--backend", "mavsdk", "--firmware", "px4").code == 0
+    r = cli("clear", "--connect", conn, "--backend", "mavsdk", "--json")
+    assert r.code == 0 and json.loads(r.out) == {"connection": conn, "cleared": True, "firmware": None}, r
+    r = cli("clear", "--connect", conn, "--backend", "mavsdk", "--firmware", "ardupilot", "--json")
+    assert r.code == 0 and json.loads(r.out)["firmware"] == "ardupilot", r
 
 
 @pytest.fixture

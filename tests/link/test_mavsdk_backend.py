@@ -143,7 +143,7 @@ def test_upload_verify_download_clear(vehicle, built, firmware):
     assert math.isnan(back["mission"][1 if firmware is Firmware.ARDUPILOT else 0].param4)  # take-off yaw unset
     assert home is None
 
-    clear_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, name="test")
+    assert clear_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, name="test") is firmware
     assert download_plan_mavsdk(conn, firmware=firmware, timeout_s=TIMEOUT_S, home_wait_s=0.1, name="test") == (
         firmware, {"mission": (), "fence": (), "rally": ()}, None)
 
@@ -171,6 +171,17 @@ def test_a_generic_vehicle_is_downloaded_only_with_a_firmware_given(vehicle):
     learned, lists, _ = download_plan_mavsdk(conn, firmware=Firmware.ARDUPILOT, timeout_s=TIMEOUT_S, home_wait_s=0.1,
                                              name="test")
     assert learned is Firmware.ARDUPILOT and set(lists) == {"mission", "fence", "rally"}
+
+
+def test_a_generic_vehicle_is_cleared_claiming_no_firmware(vehicle):
+    """Clearing needs no firmware (only ArduPilot's home item is excused when checking): a GENERIC
+    vehicle is cleared and checked with nothing excused, and no firmware is claimed for it."""
+    conn = parse_connection(f"udpout:127.0.0.1:{vehicle.port}")
+    assert upload_plan_mavsdk(conn, replace(sample_plan(Firmware.PX4), fence=(), rally=()), firmware=Firmware.PX4,
+                              timeout_s=TIMEOUT_S, name="test").counts["mission"] > 0
+    assert clear_mavsdk(conn, timeout_s=TIMEOUT_S, name="test") is None
+    assert download_plan_mavsdk(conn, firmware=Firmware.PX4, timeout_s=TIMEOUT_S, home_wait_s=0.1, name="test")[1] == {
+        "mission": (), "fence": (), "rally": ()}
 
 
 @pytest.fixture

@@ -329,7 +329,7 @@ def test_download_and_clear(vehicle, tmp_path):
 
     run = cli("clear", "--connect", vehicle.conn, "--firmware", "px4", "--json")
     assert run.code == 0, run.err
-    assert run.summary == {"connection": vehicle.conn, "cleared": True}
+    assert run.summary == {"connection": vehicle.conn, "cleared": True, "firmware": "px4"}  # --firmware: its word
     run = cli("download", "--connect", vehicle.conn, "-o", tmp_path / "empty.plan", "--firmware", "px4", "--json")
     assert run.code == 0, run.err
     assert run.summary["items"] == {"mission": 0, "fence": 0, "rally": 0}

@@ -280,16 +280,21 @@ def run_clear(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> ExitC
     if args.backend == "mavsdk":
         from ..link.mavsdk_link import clear_mavsdk
 
-        clear_mavsdk(conn, timeout_s=args.timeout * (args.retries + 1), name=conn.text)
+        # The firmware only decides whether one mission item left is ArduPilot's home; not known
+        # (MAVSDK says GENERIC), none is excused, and none is claimed (null).
+        firmware = clear_mavsdk(conn, firmware=Firmware(args.link_firmware) if args.link_firmware else None,
+                                timeout_s=args.timeout * (args.retries + 1), name=conn.text)
     else:
         from ..link.operations import clear
         from ..link.pymavlink_transport import PymavlinkTransport
 
         transport = PymavlinkTransport.open(conn, signing_key=args.signing_key)
         try:
-            clear(transport, _options(args), name=conn.text)
+            firmware = clear(transport, _options(args), name=conn.text).firmware
         finally:
             transport.close()
-    _report(stdout, args.json, {"connection": conn.text, "cleared": True}, f"cleared and checked {conn.text}")
+    _report(stdout, args.json, {"connection": conn.text, "cleared": True,
+                                "firmware": firmware.value if firmware is not None else None},
+            f"cleared and checked {conn.text}")
     return ExitCode.OK
 

@@ -27,7 +27,8 @@ read). The plan is then converted for it (``for_firmware``), checked for the wir
 caller's ``check``, and only then sent. A firmware given by the caller is used as it is (the
 operator's word); a heartbeat that names neither is refused unless the caller gave a fallback.
 A download learns it the same way, with no fallback (the firmware decides whether mission item 0
-is the home).
+is the home); a clear uses it only to excuse ArduPilot's home item when checking, and for a
+firmware not known excuses nothing.
 
 A download reads the vehicle's home when the mission does not hold it (the rule of
 ``operations.needs_home``): the ``telemetry`` plugin's home, which MAVSDK fills from HOME_POSITION
@@ -312,16 +313,20 @@ def _clear_rally(system, timeout_s: float, name: str) -> None:
 
 
 def clear_mavsdk(conn: Connection, *, firmware: Firmware | None = None, timeout_s: float,
-                 name: str = "the link") -> None:
-    """Clear mission, fence and rally; verified by downloading each list back. ArduPilot keeps its
-    home item, so one mission item left there counts as empty (``firmware`` None: MAVSDK's guess)."""
-    from mavsdk import Autopilot, MavsdkError
+                 autopilot_wait_s: float = MAVSDK_AUTOPILOT_WAIT_S, name: str = "the link") -> Firmware | None:
+    """Clear mission, fence and rally; verified by downloading each list back. Returns the firmware
+    whose rule the check used: ``firmware`` when given, else the heartbeat's, else None. The clear
+    itself is the same for every firmware; only the check differs: ArduPilot keeps its home item,
+    so one mission item left there counts as empty. For a vehicle whose firmware is not known
+    (MAVSDK says GENERIC) no item is excused: the check is PX4's, the stricter, but no firmware is
+    claimed for it."""
+    from mavsdk import MavsdkError
     from mavsdk.plugins.geofence import Geofence
     from mavsdk.plugins.mission_raw import MissionRaw
 
     with _vehicle(conn, timeout_s, name) as system:
         if firmware is None:
-            firmware = Firmware.ARDUPILOT if system.autopilot_type() == Autopilot.ARDUPILOT else Firmware.PX4
+            firmware, _ = heartbeat_firmware(system, autopilot_wait_s)
         mission_raw = MissionRaw(system)
         for list_name, clear in (("mission", mission_raw.clear_mission), ("fence", Geofence(system).clear_geofence)):
             try:
@@ -335,3 +340,4 @@ def clear_mavsdk(conn: Connection, *, firmware: Firmware | None = None, timeout_
                 left = max(0, left - 1)
             if left:
                 raise LinkError(f"{name}: the vehicle acknowledged the clear but still holds {left} {list_name} items")
+    return firmware
