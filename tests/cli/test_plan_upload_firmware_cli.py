@@ -65,20 +65,39 @@ def vehicle():
         r.stop()
 
 
-def test_mavsdk_a_heartbeat_naming_neither_firmware_takes_an_explicit_firmware_never_the_default(generic_vehicle):
-    """Through MAVSDK a GENERIC autopilot is no firmware: plan's default --firmware is not the
-    operator's word on the vehicle (refused, exit 1, nothing sent); an explicit one is."""
+GENERIC_REFUSED = {
+    "mavsdk": ("the vehicle's heartbeat names neither ArduPilot nor PX4 (MAVSDK reads it as GENERIC), so its "
+               "firmware is not known and nothing was uploaded; say which it runs with --firmware ardupilot|px4"),
+    "pymavlink": ("the vehicle's heartbeat names autopilot 0, neither ArduPilot (3) nor PX4 (12); say which with "
+                  "--firmware"),
+}
+
+
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
+def test_a_heartbeat_naming_neither_firmware_takes_an_explicit_firmware_never_the_default(generic_vehicle, backend):
+    """A GENERIC autopilot is no firmware: plan's default --firmware is not the operator's word on
+    the vehicle (refused, exit 1, nothing sent), on either backend; an explicit one is."""
     conn, received = generic_vehicle
-    code, out, err = cli("plan", FIG11, "--upload", conn, "--backend", "mavsdk")
-    line = one_line(err)
-    assert code == 1 and line == (f"error: {conn}: the vehicle's heartbeat names neither ArduPilot nor PX4 (MAVSDK reads "
-                                  "it as GENERIC), so its firmware is not known and nothing was uploaded; say which it "
-                                  "runs with --firmware ardupilot|px4"), (code, err)
+    code, out, err = cli("plan", FIG11, "--upload", conn, "--backend", backend)
+    assert code == 1 and one_line(err) == f"error: {conn}: {GENERIC_REFUSED[backend]}", (code, err)
     assert received == []
-    code, out, err = cli("plan", FIG11, "--upload", conn, "--backend", "mavsdk", "--firmware", "ardupilot", "--json")
+    code, out, err = cli("plan", FIG11, "--upload", conn, "--backend", backend, "--firmware", "ardupilot", "--json")
     assert code == 0, err
     summary = json.loads(out)
     assert summary["upload"]["firmware"] == "ardupilot" and received == [summary["mission"]["items"]]
+
+
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
+def test_upload_file_to_a_generic_vehicle_takes_the_files_flavour(generic_vehicle, backend, tmp_path):
+    # A file written for a firmware says which it is for; `upload` has no default to mistake for that.
+    conn, received = generic_vehicle
+    code, _, err = cli("plan", FIG11, "--firmware", "px4", "--out", tmp_path)
+    assert code == 0, err
+    code, out, err = cli("upload", tmp_path / "fig11_spheres_3d.plan", "--connect", conn, "--backend", backend, "--json")
+    assert code == 0, err
+    summary = json.loads(out)
+    stored = len(qgc_plan.load(tmp_path / "fig11_spheres_3d.plan").mission)
+    assert summary["firmware"] == "px4" and received == [stored]
 
 
 def holds(conn: str, tmp_path: Path) -> int:

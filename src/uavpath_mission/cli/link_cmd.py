@@ -111,6 +111,14 @@ class _Bar:
             self.stream.write("\n")
 
 
+def _flavour_fallback(args: argparse.Namespace) -> bool:
+    """Whether a vehicle whose heartbeat names neither ArduPilot nor PX4 takes the mission's own
+    flavour, on both backends (``upload --firmware`` decides before this): for ``upload FILE`` the
+    file's, yes; for ``plan`` only when its ``--firmware`` was given, its default being no word on
+    the vehicle (``plan`` sets ``firmware_given``; ``upload`` has no such option). Else refused."""
+    return getattr(args, "firmware_given", True)
+
+
 def upload(plan: MissionPlan, args: argparse.Namespace, stderr: TextIO,
            check: Callable[[MissionPlan], None] | None = None) -> dict[str, Any]:
     """Upload ``plan`` over ``args.connect`` and verify it; the summary, or LinkError. ``check``:
@@ -127,11 +135,8 @@ def upload(plan: MissionPlan, args: argparse.Namespace, stderr: TextIO,
 
         if args.signing_key is not None:
             raise InputError("--signing-key works with --backend pymavlink only")
-        # As the pymavlink path: `upload --firmware` decides; else the vehicle's heartbeat; else, for
-        # one that names neither, `plan --firmware` only when it was given (its default is no word on
-        # the vehicle), or the upload is refused.
         report = upload_plan_mavsdk(conn, plan, firmware=Firmware(args.link_firmware) if args.link_firmware else None,
-                                    fallback=plan.firmware if getattr(args, "firmware_given", False) else None,
+                                    fallback=plan.firmware if _flavour_fallback(args) else None,
                                     timeout_s=args.timeout * (args.retries + 1), name=conn.text, check=check)
         return {"connection": conn.text, "backend": "mavsdk", "firmware": report.firmware.value,
                 "verified": report.counts}
@@ -141,7 +146,8 @@ def upload(plan: MissionPlan, args: argparse.Namespace, stderr: TextIO,
     bar = _Bar(stderr)
     transport = PymavlinkTransport.open(conn, signing_key=args.signing_key)
     try:
-        report = upload_plan(transport, plan, _options(args), name=conn.text, progress=bar, check=check)
+        report = upload_plan(transport, plan, _options(args), name=conn.text, progress=bar, check=check,
+                             flavour_fallback=_flavour_fallback(args))
     finally:
         bar.close()
         transport.close()

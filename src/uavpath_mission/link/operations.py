@@ -139,7 +139,7 @@ def download_list(transport: Transport, vehicle: Vehicle, options: LinkOptions, 
 
 def upload_plan(transport: Transport, plan: MissionPlan, options: LinkOptions = LinkOptions(), *,
                 name: str = "the link", progress: Progress | None = None,
-                check: Callable[[MissionPlan], None] | None = None) -> UploadReport:
+                check: Callable[[MissionPlan], None] | None = None, flavour_fallback: bool = True) -> UploadReport:
     """Upload every non-empty list of ``plan`` (mission, fence, rally), download each back and
     compare; raises LinkError unless the vehicle holds exactly what was sent.
 
@@ -148,7 +148,9 @@ def upload_plan(transport: Transport, plan: MissionPlan, options: LinkOptions = 
     knows no world, so what the caller validated for one firmware it re-checks there for the
     vehicle's (an RTL climbs to the vehicle's own return altitude)."""
     started = time.monotonic()
-    vehicle = find_vehicle(transport, options, name, fallback=plan.firmware)
+    # A heartbeat naming neither firmware takes the plan's own flavour, unless the caller knows that
+    # flavour to be no word on the vehicle (``plan``'s default --firmware): then it is refused.
+    vehicle = find_vehicle(transport, options, name, fallback=plan.firmware if flavour_fallback else None)
     plan = for_firmware(plan, vehicle.firmware, name)
     check_wire(plan, name)
     if check is not None:
