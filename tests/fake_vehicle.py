@@ -60,7 +60,7 @@ class FakeVehicle:
         self.completed = None  # (mission_type, count) of the last finished upload
         self.current = 0
         # MAV_CMD_REQUEST_MESSAGE 242: None (the default) no answer at all, as an old vehicle; else
-        # COMMAND_ACK ``home_result`` (0 accepted) and, if accepted and ``home`` is a HomePosition,
+        # COMMAND_ACK ``home_result`` (0 accepted; a tuple: per request) and, if accepted and ``home`` is a HomePosition,
         # that after ``home_delay_s`` (on the next poll at or after it).
         self.home, self.home_result, self.home_delay_s = home, home_result, home_delay_s
         self.home_due_s = None
@@ -112,8 +112,11 @@ class FakeVehicle:
             self.home_requests += 1
             if self.home_result is None:
                 return []
-            out = [CommandAck(to, 512, self.home_result)]
-            if self.home_result == 0 and self.home is not None:
+            # A tuple of results: one per request, the last repeated.
+            results = self.home_result if isinstance(self.home_result, tuple) else (self.home_result,)
+            result = results[min(self.home_requests, len(results)) - 1]
+            out = [CommandAck(to, 512, result)]
+            if result == 0 and self.home is not None:
                 if self.home_delay_s <= 0:
                     return [self.home] + out
                 if self.home_due_s is None:  # a late answer is not put off by a repeated request

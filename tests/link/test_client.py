@@ -436,6 +436,21 @@ def test_an_unrequested_home_position_is_taken_but_not_from_another_vehicle():
     assert client.outcome.ok and client.outcome.home == streamed and client.deadline_s is None
 
 
+def test_home_temporarily_rejected_is_asked_again():
+    # MAV_RESULT_TEMPORARILY_REJECTED: "valid, but not now" (a home not set yet): try again, within the tries
+    timing = Timing()
+    vehicle = FakeVehicle(home=HOME_AT, home_result=(1, 1, 0))
+    client = HomeClient(timing=timing)
+    t = run(client, vehicle)
+    assert client.outcome.ok and client.outcome.home == HOME_AT and vehicle.home_requests == 3
+    assert t == pytest.approx(2 * timing.item_timeout_s + 0.02)  # two timed-out tries, then a round trip
+    # rejected every time: not ok by the end of the tries, and the message says why
+    client = HomeClient(timing=timing)
+    t = run(client, FakeVehicle(home=HOME_AT, home_result=1))
+    assert not client.outcome.ok and client.outcome.home is None and t == pytest.approx(home_wait_s(timing))
+    assert client.outcome.message.endswith("(the vehicle answered TEMPORARILY_REJECTED)"), client.outcome.message
+
+
 @pytest.mark.parametrize("result, name", [(3, "UNSUPPORTED"), (4, "FAILED"), (2, "DENIED"), (42, "unknown MAV_RESULT 42")])
 def test_home_refused_ends_at_once_without_a_home(result, name):
     vehicle = FakeVehicle(home=HOME_AT, home_result=result)

@@ -44,6 +44,7 @@ _KIND = {0: "mission", 1: "fence", 2: "rally", 255: "mission, fence and rally"}
 MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
                     4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
 MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_TEMPORARILY_REJECTED = 1
 MAV_RESULT_IN_PROGRESS = 5
 # While the vehicle is still heard from, a download asks for a missing item this many times as
 # often as ``retries + 1``. At 20 % loss each way a request and its item both arrive 64 % of the
@@ -346,7 +347,8 @@ class HomeClient(_Client):
     Asks with MAV_CMD_REQUEST_MESSAGE (param1 242) and resends after each timeout. Any HOME_POSITION
     from the target ends it, asked for or not (PX4 also streams it). A COMMAND_ACK ACCEPTED or
     IN_PROGRESS is not progress: the retry count goes on, so a vehicle that acks but has no home to
-    send (ArduPilot before its first fix) ends not ok after the retries; any other result ends it at
+    send (ArduPilot before its first fix) ends not ok after the retries. TEMPORARILY_REJECTED is
+    MAVLink's "valid, but not now; try again": the tries go on too. Any other result ends it at
     once, not ok (an old firmware's UNSUPPORTED).
 
     It is timed as a requested mission item, not as a command: ``item_timeout_s`` per try, so it
@@ -354,6 +356,8 @@ class HomeClient(_Client):
     message as they handle the request, with its ACK, so an answer comes within one round trip or
     was lost; a vehicle that never answers (MAVSDK's autopilot server, an old firmware) must not
     add the command timeout x the retries to every download."""
+
+    _not_now = False  # the vehicle answered TEMPORARILY_REJECTED
 
     def _timeout(self) -> float:
         return self.timing.item_timeout_s
@@ -365,6 +369,9 @@ class HomeClient(_Client):
         if isinstance(m, CommandAck) and m.command == MAV_CMD_REQUEST_MESSAGE:
             if m.result in (MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS):
                 return []  # HOME_POSITION should follow (or went before and was lost)
+            if m.result == MAV_RESULT_TEMPORARILY_REJECTED:
+                self._not_now = True
+                return []  # asked again at the next timeout, within the same tries
             name = MAV_RESULT_NAMES.get(m.result, f"unknown MAV_RESULT {m.result}")
             return self._finish(False, f"vehicle refused to send its home position (REQUEST_MESSAGE "
                                        f"{MAVLINK_MSG_ID_HOME_POSITION}): {name}")
@@ -375,4 +382,5 @@ class HomeClient(_Client):
         return [CommandLong(self._addr, MAV_CMD_REQUEST_MESSAGE, params, confirmation=min(self._tries, 255))]
 
     def _waiting_for(self) -> str:
-        return f"HOME_POSITION after REQUEST_MESSAGE {MAVLINK_MSG_ID_HOME_POSITION}"
+        why = " (the vehicle answered TEMPORARILY_REJECTED)" if self._not_now else ""
+        return f"HOME_POSITION after REQUEST_MESSAGE {MAVLINK_MSG_ID_HOME_POSITION}{why}"
